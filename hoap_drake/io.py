@@ -1,0 +1,72 @@
+"""Atomic file writes: a temporary file in the same folder, then a rename.
+
+An interrupted run never leaves a half-written result that looks whole.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+
+def _atomic(path: Path, write: Callable[[str], None]) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Writes `text` (UTF-8) to `path` atomically."""
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+    return _atomic(path, write)
+
+
+def write_json_atomic(path: Path, data: Any) -> Path:
+    """Writes `data` as indented JSON; NaN and infinities become null (strict JSON)."""
+    return write_text_atomic(path, json.dumps(_finite(data), indent=2, sort_keys=False) + "\n")
+
+
+def write_npz_atomic(path: Path, **arrays: np.ndarray) -> Path:
+    """Writes a compressed .npz atomically."""
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+    return _atomic(path, write)
+
+
+def save_figure_atomic(fig, path: Path) -> Path:
+    """Saves a matplotlib figure (format from the suffix) atomically."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    return _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, bbox_inches="tight"))
+
+
+def _finite(x):
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return float(x) if np.isfinite(x) else None
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.ndarray):
+        return _finite(x.tolist())
+    return x

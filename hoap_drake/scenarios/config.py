@@ -1,0 +1,164 @@
+"""Scenario files: typed YAML loaded into dataclasses that embed Drake's own config structs.
+
+A scenario (``sims/NAME.yaml``) holds the seed and duration, Drake's `SimulatorConfig`,
+`MultibodyPlantConfig`, `ModelDirective`s placing HOAP-3 and its world, Drake's
+`VisualizationConfig`, and our sections: the robot's initial posture, a joint-space motion of
+keyframes, fall detection and logging. Unknown keys and wrong types are errors
+(`yaml_load_typed` with `allow_yaml_with_no_schema=False`), reported on one line with the file.
+"""
+
+
+import dataclasses
+import math
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.parsing import ModelDirective
+from pydrake.multibody.plant import MultibodyPlantConfig
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.visualization import VisualizationConfig
+
+from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.robot.hoap3 import POSTURES, complete_posture, posture
+from hoap_drake.robot.joints import JOINT_NAMES
+
+#: The folder of shipped scenario files.
+SIMS_DIR = Path(__file__).resolve().parents[2] / "sims"
+
+
+@dataclasses.dataclass
+class RobotConfig:
+    """Which model instance is HOAP-3 and how it starts.
+
+    Attributes:
+      model_instance: the name its directive gives the robot.
+      initial_posture: a named posture (`hoap_drake.robot.hoap3.POSTURES`).
+      initial_xy: where the midpoint of the soles starts on the floor, m.
+      initial_yaw: heading at the start, rad.
+      initial_joint_noise: standard deviation of a Gaussian perturbation of every joint angle at
+        the start, rad, drawn from the scenario's seed (the base pose is that of the unperturbed
+        posture, so the soles start within a fraction of a millimetre of the floor).
+    """
+
+    model_instance: str = "hoap3"
+    initial_posture: str = "standing"
+    initial_xy: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    initial_yaw: float = 0.0
+    initial_joint_noise: float = 0.0
+
+
+@dataclasses.dataclass
+class Keyframe:
+    """A posture target at a time: the initial posture plus joint offsets (rad by joint name)."""
+
+    time: float = 0.0
+    offsets: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class FallConfig:
+    """When a run counts as fallen (checked at every simulator step).
+
+    Attributes:
+      min_torso_height: the trunk frame (on the waist axis) below this height, m.
+      max_torso_tilt: the trunk's z axis further than this from the vertical, rad.
+    """
+
+    min_torso_height: float = 0.15
+    max_torso_tilt: float = math.radians(45.0)
+
+
+@dataclasses.dataclass
+class Scenario:
+    """One runnable simulation; see the module docstring and `sims/*.yaml`."""
+
+    description: str = ""
+    random_seed: int = 0
+    simulation_duration: float = 5.0
+    simulator_config: SimulatorConfig = dataclasses.field(default_factory=SimulatorConfig)
+    plant_config: MultibodyPlantConfig = dataclasses.field(
+        default_factory=lambda: MultibodyPlantConfig(time_step=0.001,
+                                                     discrete_contact_approximation="sap"))
+    directives: list[ModelDirective] = dataclasses.field(default_factory=list)
+    visualization: VisualizationConfig = dataclasses.field(
+        default_factory=lambda: VisualizationConfig(publish_period=1 / 32))
+    robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
+    motion: list[Keyframe] = dataclasses.field(default_factory=list)
+    fall: FallConfig = dataclasses.field(default_factory=FallConfig)
+    log_period: float = 0.005
+    record: bool = True
+
+
+def load_scenario(path) -> Scenario:
+    """Loads and checks a scenario file; ConfigError (naming the file and field) if invalid."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"scenario file {path} does not exist; `hoap-drake list` shows the "
+                          "shipped scenarios")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, filename=str(path),
+                                   defaults=Scenario(), allow_yaml_with_no_schema=False)
+    except (RuntimeError, ValueError, TypeError) as e:
+        message = " ".join(str(e).split())
+        raise ConfigError(f"{path}: {message}") from e
+    validate_scenario(scenario, where=str(path))
+    return scenario
+
+
+def validate_scenario(s: Scenario, where: str) -> None:
+    """Checks the values Drake's loader cannot: ranges, names, postures."""
+    if not s.simulation_duration > 0 or not math.isfinite(s.simulation_duration):
+        raise ConfigError(f"{where}: simulation_duration must be a positive number of seconds, "
+                          f"got {s.simulation_duration}")
+    if not s.log_period > 0:
+        raise ConfigError(f"{where}: log_period must be positive, got {s.log_period}")
+    if s.plant_config.time_step <= 0:
+        raise ConfigError(f"{where}: plant_config.time_step must be positive (a discrete plant "
+                          f"with contact), got {s.plant_config.time_step}")
+    if s.robot.initial_posture not in POSTURES:
+        raise ConfigError(f"{where}: robot.initial_posture {s.robot.initial_posture!r} is not one "
+                          f"of {', '.join(POSTURES)}")
+    if len(s.robot.initial_xy) != 2:
+        raise ConfigError(f"{where}: robot.initial_xy must have 2 entries (x, y in m), got "
+                          f"{len(s.robot.initial_xy)}")
+    if s.robot.initial_joint_noise < 0:
+        raise ConfigError(f"{where}: robot.initial_joint_noise must be >= 0 rad")
+    names = [d.add_model.name for d in s.directives if d.add_model is not None]
+    if s.robot.model_instance not in names:
+        raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
+                          f"(robot.model_instance); the directives add {names}")
+    base = posture(s.robot.initial_posture)
+    last = -math.inf
+    for k, frame in enumerate(s.motion):
+        field = f"motion[{k}]"
+        if not frame.time > last:
+            raise ConfigError(f"{where}: {field}.time {frame.time} must be later than the "
+                              "previous keyframe's")
+        if frame.time < 0:
+            raise ConfigError(f"{where}: {field}.time must be >= 0 s")
+        last = frame.time
+        for name in frame.offsets:
+            if name not in JOINT_NAMES:
+                raise ConfigError(f"{where}: {field}.offsets names unknown joint {name!r}")
+        try:
+            complete_posture({n: base[n] + frame.offsets.get(n, 0.0) for n in base},
+                             where=f"{where}: {field}")
+        except HoapDrakeError as e:
+            raise ConfigError(str(e)) from e
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The scenario files in `sims/`, by name (the file's stem)."""
+    return {p.stem: p for p in sorted(SIMS_DIR.glob("*.yaml"))}
+
+
+def resolve_scenario(name_or_path: str):
+    """A shipped scenario's name, or a path to a scenario file -> (name, path)."""
+    shipped = shipped_scenarios()
+    if name_or_path in shipped:
+        return name_or_path, shipped[name_or_path]
+    path = Path(name_or_path)
+    if path.suffix in (".yaml", ".yml") or path.exists():
+        return path.stem, path
+    raise ConfigError(f"unknown scenario {name_or_path!r}; the shipped scenarios are "
+                      f"{', '.join(shipped) or '(none)'}, or give a path to a .yaml file")

@@ -1,0 +1,129 @@
+"""Posture scenarios: HOAP-3 on the floor tracking a joint-space posture under in-plant PD.
+
+`standing` holds the knees-bent posture; `sway` moves the hips sideways and back with the feet
+flat (hip and ankle roll), slowly enough that the ZMP and the centre of pressure should agree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.lcm import ApplyLcmBusConfig
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+from pydrake.visualization import ApplyVisualizationConfig
+
+from hoap_drake.errors import ConfigError
+from hoap_drake.robot.contact import AddCenterOfPressure
+from hoap_drake.robot.hoap3 import (
+    RegisterHoap3Package,
+    actuated_joints,
+    posture,
+    standing_base_pose,
+)
+from hoap_drake.scenarios.config import Scenario
+
+
+@dataclasses.dataclass
+class PostureHandles:
+    """What the runner needs from a posture diagram."""
+
+    plant: MultibodyPlant
+    scene_graph: object
+    model: object
+    q_desired: np.ndarray  # the initial posture, actuator order, rad
+    joint_names: list[str]
+    desired_state_traj: PiecewisePolynomial | None
+    loggers: dict  # name -> VectorLogSink
+
+
+def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> PiecewisePolynomial | None:
+    """The keyframes as a C1 cubic through the postures (zero velocity at the ends), or None.
+
+    Each keyframe is the initial posture plus its offsets; a keyframe at t = 0 equal to the
+    initial posture is added when the first one starts later.
+    """
+    if not scenario.motion:
+        return None
+    base = posture(scenario.robot.initial_posture)
+    times, columns = [], []
+    if scenario.motion[0].time > 0:
+        times.append(0.0)
+        columns.append([base[n] for n in joint_names])
+    for frame in scenario.motion:
+        times.append(frame.time)
+        columns.append([base[n] + frame.offsets.get(n, 0.0) for n in joint_names])
+    if len(times) < 2:
+        raise ConfigError("motion needs at least two keyframes (or one after t = 0)")
+    return PiecewisePolynomial.CubicWithContinuousDerivatives(
+        np.array(times), np.array(columns).T, np.zeros(len(joint_names)),
+        np.zeros(len(joint_names)))
+
+
+def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, PostureHandles]:
+    """Builds plant + scene graph from the directives, the posture source, CoP, loggers, Meshcat.
+
+    The diagram exports nothing; the loggers record (at `scenario.log_period`):
+    ``state`` (the plant's state), ``desired_state``, ``net_actuation`` (the robot's joint
+    torques, PD included, N m), ``cop_W``, ``normal_force``, ``foot_normal_forces``,
+    ``support_margin``.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = Parser(plant)
+    RegisterHoap3Package(parser)
+    try:
+        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
+    except (RuntimeError, ValueError) as e:
+        raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
+    plant.Finalize()
+    model = plant.GetModelInstanceByName(scenario.robot.model_instance)
+    joints = actuated_joints(plant, model)
+    names = [j.name() for j in joints]
+    q0 = posture(scenario.robot.initial_posture)
+    q_desired = np.array([q0[n] for n in names])
+
+    traj = desired_posture_trajectory(scenario, names)
+    if traj is None:
+        source = builder.AddSystem(ConstantVectorSource(np.r_[q_desired, np.zeros(len(names))]))
+    else:
+        source = builder.AddSystem(TrajectorySource(traj, output_derivative_order=1))
+    source.set_name("hoap3.posture_source")
+    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(model))
+
+    cop = AddCenterOfPressure(builder, plant, model, scene_graph)
+    period = scenario.log_period
+    loggers = {
+        "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
+        "desired_state": LogVectorOutput(source.get_output_port(), builder, period),
+        "net_actuation": LogVectorOutput(plant.get_net_actuation_output_port(model), builder,
+                                         period),
+    }
+    for port in ("cop_W", "normal_force", "foot_normal_forces", "support_margin"):
+        loggers[port] = LogVectorOutput(cop.GetOutputPort(port), builder, period)
+    for name, logger in loggers.items():
+        logger.set_name(f"log.{name}")
+
+    if meshcat is not None:
+        # A null LCM bus: Meshcat only, no LCM traffic (runs are headless).
+        buses = ApplyLcmBusConfig({scenario.visualization.lcm_bus: None}, builder)
+        ApplyVisualizationConfig(scenario.visualization, builder, lcm_buses=buses, plant=plant,
+                                 scene_graph=scene_graph, meshcat=meshcat)
+    diagram = builder.Build()
+    diagram.set_name("posture")
+    return diagram, PostureHandles(plant, scene_graph, model, q_desired, names, traj, loggers)
+
+
+def initial_base_pose(scenario: Scenario, plant: MultibodyPlant, model) -> RigidTransform:
+    """The base pose that stands the initial posture flat on the floor at `robot.initial_xy`."""
+    context = plant.CreateDefaultContext()
+    X_OB = standing_base_pose(plant, context, model, posture(scenario.robot.initial_posture))
+    X_WO = RigidTransform(RotationMatrix.MakeZRotation(scenario.robot.initial_yaw),
+                          [*scenario.robot.initial_xy, 0.0])
+    return X_WO @ X_OB
