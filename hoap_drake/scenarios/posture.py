@@ -66,6 +66,22 @@ def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> Pi
         np.zeros(len(joint_names)))
 
 
+def AddScenarioPlant(builder: DiagramBuilder, scenario: Scenario):
+    """Adds the scenario's plant and scene graph, loads its directives and finalizes the plant.
+
+    Returns (plant, scene_graph, robot model instance).
+    """
+    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
+    parser = Parser(plant)
+    RegisterHoap3Package(parser)
+    try:
+        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
+    except (RuntimeError, ValueError) as e:
+        raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
+    plant.Finalize()
+    return plant, scene_graph, plant.GetModelInstanceByName(scenario.robot.model_instance)
+
+
 def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, PostureHandles]:
     """Builds plant + scene graph from the directives, the posture source, CoP, loggers, Meshcat.
 
@@ -75,15 +91,7 @@ def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> t
     ``support_margin``.
     """
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    parser = Parser(plant)
-    RegisterHoap3Package(parser)
-    try:
-        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
-    except (RuntimeError, ValueError) as e:
-        raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
-    plant.Finalize()
-    model = plant.GetModelInstanceByName(scenario.robot.model_instance)
+    plant, scene_graph, model = AddScenarioPlant(builder, scenario)
     joints = actuated_joints(plant, model)
     names = [j.name() for j in joints]
     q0 = posture(scenario.robot.initial_posture)

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from hoap_drake.errors import SimulationError
 from hoap_drake.io import write_json_atomic, write_npz_atomic, write_text_atomic
-from hoap_drake.robot.hoap3 import TRUNK_BODY
+from hoap_drake.robot.hoap3 import BASE_BODY, TRUNK_BODY, actuated_joints
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.config import Scenario
 from hoap_drake.scenarios.posture import BuildPostureDiagram, initial_base_pose
@@ -87,14 +87,10 @@ def set_initial_state(scenario: Scenario, handles, plant_context, rng: np.random
     q = handles.q_desired.copy()
     if scenario.robot.initial_joint_noise > 0:
         q = q + rng.normal(0.0, scenario.robot.initial_joint_noise, size=q.shape)
-    for joint, angle in zip(_actuated(plant, model), q):
+    for joint, angle in zip(actuated_joints(plant, model), q):
         joint.set_angle(plant_context, float(angle))
-    base = plant.GetBodyByName("WAIST_LINK", model)
+    base = plant.GetBodyByName(BASE_BODY, model)
     plant.SetFreeBodyPose(plant_context, base, initial_base_pose(scenario, plant, model))
-
-
-def _actuated(plant, model):
-    return [plant.get_joint_actuator(a).joint() for a in plant.GetJointActuatorIndices(model)]
 
 
 def simulate(scenario: Scenario, *, meshcat: Meshcat | None = None, quiet: bool = True):
