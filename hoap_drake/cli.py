@@ -143,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     if not args.debug:
         # Drake's own INFO lines (the Meshcat URL) are noise in a headless run.
+        import pydrake.common  # noqa: F401  (sets the "drake" logger up; then quieten it)
+
         logging.getLogger("drake").setLevel(logging.WARNING)
     try:
         return args.func(args)

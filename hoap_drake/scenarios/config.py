@@ -10,16 +10,17 @@ keyframes, fall detection and logging. Unknown keys and wrong types are errors
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.multibody.parsing import ModelDirective
+from pydrake.multibody.parsing import ModelDirective, PackageMap
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
-from hoap_drake.robot.hoap3 import POSTURES, complete_posture, posture
+from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES, complete_posture, posture
 from hoap_drake.robot.joints import JOINT_NAMES
 
 #: The folder of shipped scenario files.
@@ -98,11 +99,25 @@ def load_scenario(path) -> Scenario:
     try:
         scenario = yaml_load_typed(schema=Scenario, filename=str(path),
                                    defaults=Scenario(), allow_yaml_with_no_schema=False)
-    except (RuntimeError, ValueError, TypeError) as e:
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
         message = " ".join(str(e).split())
-        raise ConfigError(f"{path}: {message}") from e
+        raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
     validate_scenario(scenario, where=str(path))
     return scenario
+
+
+def _locate(path: Path, message: str) -> str:
+    """", line N" of the first line of `path` holding a token quoted in Drake's `message`.
+
+    Drake's typed-YAML errors name the offending key or value but not where it is.
+    """
+    tokens = re.findall(r"'([^']+)'", message)
+    lines = path.read_text().splitlines()
+    for token in tokens:
+        for number, line in enumerate(lines, start=1):
+            if re.search(rf"(^|[\s:\[{{,]){re.escape(token)}($|[\s:,\]}}])", line.split("#")[0]):
+                return f", line {number}"
+    return ""
 
 
 def validate_scenario(s: Scenario, where: str) -> None:
@@ -123,6 +138,16 @@ def validate_scenario(s: Scenario, where: str) -> None:
                           f"{len(s.robot.initial_xy)}")
     if s.robot.initial_joint_noise < 0:
         raise ConfigError(f"{where}: robot.initial_joint_noise must be >= 0 rad")
+    package_map = PackageMap()
+    package_map.Add(PACKAGE_NAME, str(MODELS_DIR))
+    for k, d in enumerate(s.directives):
+        if d.add_model is None:
+            continue
+        try:
+            package_map.ResolveUrl(d.add_model.file)
+        except RuntimeError as e:
+            raise ConfigError(f"{where}: directives[{k}].add_model.file: "
+                              f"{' '.join(str(e).split()).removeprefix('error: ')}") from e
     names = [d.add_model.name for d in s.directives if d.add_model is not None]
     if s.robot.model_instance not in names:
         raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "

@@ -44,7 +44,7 @@ class PostureHandles:
 
 
 def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> PiecewisePolynomial | None:
-    """The keyframes as a C1 cubic through the postures (zero velocity at the ends), or None.
+    """The keyframes as a C1 cubic Hermite through the postures, at rest at each one, or None.
 
     Each keyframe is the initial posture plus its offsets; a keyframe at t = 0 equal to the
     initial posture is added when the first one starts later.
@@ -61,9 +61,8 @@ def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> Pi
         columns.append([base[n] + frame.offsets.get(n, 0.0) for n in joint_names])
     if len(times) < 2:
         raise ConfigError("motion needs at least two keyframes (or one after t = 0)")
-    return PiecewisePolynomial.CubicWithContinuousDerivatives(
-        np.array(times), np.array(columns).T, np.zeros(len(joint_names)),
-        np.zeros(len(joint_names)))
+    samples = np.array(columns).T
+    return PiecewisePolynomial.CubicHermite(np.array(times), samples, np.zeros_like(samples))
 
 
 def AddScenarioPlant(builder: DiagramBuilder, scenario: Scenario):

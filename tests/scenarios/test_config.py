@@ -1,0 +1,115 @@
+"""Bad scenario files and bad CLI input get a one-line error naming what and where."""
+
+import pytest
+
+from hoap_drake import cli
+from hoap_drake.errors import ConfigError
+from hoap_drake.scenarios.config import load_scenario, resolve_scenario, shipped_scenarios
+
+STANDING = shipped_scenarios()["standing"].read_text()
+
+
+def _write(tmp_path, text, name="bad.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _replace(old, new):
+    assert old in STANDING, old
+    return STANDING.replace(old, new)
+
+
+@pytest.mark.parametrize("name", sorted(shipped_scenarios()))
+def test_every_shipped_scenario_loads(name):
+    scenario = load_scenario(shipped_scenarios()[name])
+    assert scenario.description
+
+
+def test_unknown_key_names_the_key_and_the_line(tmp_path):
+    path = _write(tmp_path, STANDING + "bogus_key: 3\n")
+    line = len(STANDING.splitlines()) + 1
+    with pytest.raises(ConfigError, match=rf"bad.yaml, line {line}: .*bogus_key"):
+        load_scenario(path)
+
+
+def test_unknown_key_inside_a_drake_struct(tmp_path):
+    path = _write(tmp_path, _replace("  time_step: 0.001\n", "  time_step: 0.001\n  tme_step: 2\n"))
+    with pytest.raises(ConfigError, match=r"line \d+: .*tme_step"):
+        load_scenario(path)
+
+
+def test_wrong_type_names_the_value_and_the_line(tmp_path):
+    path = _write(tmp_path, _replace("simulation_duration: 5.0", "simulation_duration: five"))
+    with pytest.raises(ConfigError, match=r"bad.yaml, line 4: .*'five'"):
+        load_scenario(path)
+
+
+def test_missing_model_file(tmp_path):
+    path = _write(tmp_path, _replace("package://hoap_drake/hoap3.urdf",
+                                     "package://hoap_drake/hoap4.urdf"))
+    with pytest.raises(ConfigError, match=r"directives\[0\].add_model.file: .*hoap4.urdf"):
+        load_scenario(path)
+
+
+def test_unknown_posture(tmp_path):
+    path = _write(tmp_path, _replace("initial_posture: standing", "initial_posture: crouch"))
+    with pytest.raises(ConfigError, match="robot.initial_posture 'crouch' is not one of"):
+        load_scenario(path)
+
+
+def test_motion_with_unknown_joint_or_angle_outside_limits(tmp_path):
+    bad_joint = STANDING + "motion:\n- time: 1.0\n  offsets: {RLEG_JOINT9: 0.1}\n"
+    with pytest.raises(ConfigError, match=r"motion\[0\].offsets names unknown joint 'RLEG_JOINT9'"):
+        load_scenario(_write(tmp_path, bad_joint))
+    too_far = STANDING + "motion:\n- time: 1.0\n  offsets: {RLEG_JOINT2: 1.0}\n"
+    with pytest.raises(ConfigError, match=r"motion\[0\]: joint RLEG_JOINT2 angle 57.30 deg is outside"):
+        load_scenario(_write(tmp_path, too_far))
+    backwards = STANDING + "motion:\n- time: 2.0\n  offsets: {}\n- time: 1.0\n  offsets: {}\n"
+    with pytest.raises(ConfigError, match=r"motion\[1\].time 1.0 must be later"):
+        load_scenario(_write(tmp_path, backwards))
+
+
+def test_robot_model_must_be_added_by_a_directive(tmp_path):
+    path = _write(tmp_path, _replace("  model_instance: hoap3", "  model_instance: hoap"))
+    with pytest.raises(ConfigError, match="no directive adds the model 'hoap'"):
+        load_scenario(path)
+
+
+def test_nonpositive_duration(tmp_path):
+    path = _write(tmp_path, _replace("simulation_duration: 5.0", "simulation_duration: -1"))
+    with pytest.raises(ConfigError, match="simulation_duration must be a positive"):
+        load_scenario(path)
+
+
+def test_unknown_scenario_name():
+    with pytest.raises(ConfigError, match="unknown scenario 'standin'; the shipped scenarios are"):
+        resolve_scenario("standin")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_scenario("/nonexistent/standing.yaml")
+
+
+def test_cli_prints_one_line_and_exits_nonzero(tmp_path, capsys):
+    path = _write(tmp_path, STANDING + "bogus_key: 3\n")
+    assert cli.main(["run", str(path), "--quiet", "--no-record"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert err.startswith("hoap-drake: error: ") and "bogus_key" in err
+    assert cli.main(["run", "standin"]) == 2
+    assert "unknown scenario" in capsys.readouterr().err
+    assert cli.main(["run", "standing", "--duration", "-2", "--no-record"]) == 2
+    assert "--duration must be positive" in capsys.readouterr().err
+
+
+def test_cli_run_writes_the_outputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert cli.main(["run", "standing", "--out", str(out), "--duration", "0.2", "--quiet"]) == 0
+    assert "standing: succeeded" in capsys.readouterr().out
+    for name in ("recording.html", "summary.json", "logs.npz", "plots/posture.png"):
+        assert (out / name).is_file(), name
+
+
+def test_cli_list_and_model_check(capsys):
+    assert cli.main(["list"]) == 0
+    assert "standing" in capsys.readouterr().out
+    assert cli.main(["model", "--check"]) == 0
