@@ -8,6 +8,9 @@ Metrics of `standing` and `sway` (all SI):
   support polygon (positive inside) after the first step;
 - ``peak_torque_ratio``: per joint, the largest |tau| over the manual's peak torque, and
   ``peak_torque_ratio_max`` with the joint that reaches it;
+- ``zmp_cop_max_diff_m``, ``zmp_cop_rms_diff_m``: the multibody ZMP (thesis eq. 2.55-2.56,
+  from the logged state and accelerations) against the centre of pressure from contact results,
+  after the settling time;
 - ``total_mass_kg``.
 """
 
@@ -24,6 +27,7 @@ import numpy as np  # noqa: E402
 from hoap_drake.io import save_figure_atomic  # noqa: E402
 from hoap_drake.robot.hoap3 import TRUNK_BODY  # noqa: E402
 from hoap_drake.robot.joints import joint  # noqa: E402
+from hoap_drake.robot.zmp import multibody_zmp  # noqa: E402
 
 #: Samples before this time are left out of the force and CoP metrics (the sampled contact
 #: results read zero until the first step, and the PD settles the initial sag), s.
@@ -63,9 +67,22 @@ def robot_mass(handles) -> float:
                      for b in plant.GetBodyIndices(handles.model)))
 
 
+def zmp_log(handles, logs: dict) -> np.ndarray:
+    """The multibody ZMP of the robot for each logged sample, N x 2 (NaN where undefined)."""
+    plant = handles.plant
+    context = plant.CreateDefaultContext()
+    out = np.empty((len(logs["t"]), 2))
+    for k, (x, vdot) in enumerate(zip(logs["state"], logs["generalized_acceleration"])):
+        plant.SetPositionsAndVelocities(context, x)
+        out[k] = multibody_zmp(plant, context, vdot, model=handles.model, undefined="nan")
+    return out
+
+
 def posture_metrics(handles, logs: dict) -> dict:
-    """The metrics of the module docstring."""
+    """The metrics of the module docstring (adds ``zmp_W`` to `logs`)."""
     t = logs["t"]
+    logs["zmp_W"] = zmp_log(handles, logs)
+    zmp_cop = np.linalg.norm(logs["zmp_W"] - logs["cop_W"], axis=1)
     z = trunk_heights(handles, logs["state"])
     mass = robot_mass(handles)
     settled = t >= SETTLING_TIME
@@ -89,6 +106,9 @@ def posture_metrics(handles, logs: dict) -> dict:
         "peak_torque_ratio": ratios,
         "peak_torque_ratio_max": ratios[worst],
         "peak_torque_ratio_max_joint": worst,
+        "zmp_cop_max_diff_m": float(np.nanmax(zmp_cop[settled])) if settled.any() else None,
+        "zmp_cop_rms_diff_m": (float(np.sqrt(np.nanmean(zmp_cop[settled] ** 2)))
+                               if settled.any() else None),
     }
     return metrics
 
@@ -119,7 +139,10 @@ def posture_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(6, 5))
     cop = logs["cop_W"]
-    ax.plot(cop[:, 0] * 1e3, cop[:, 1] * 1e3, ".-", ms=2, lw=0.5, label="CoP")
+    ax.plot(cop[:, 0] * 1e3, cop[:, 1] * 1e3, ".-", ms=2, lw=0.5, label="CoP (contact)")
+    if "zmp_W" in logs:
+        zmp = logs["zmp_W"]
+        ax.plot(zmp[:, 0] * 1e3, zmp[:, 1] * 1e3, "-", lw=0.8, label="multibody ZMP")
     _draw_soles(ax, handles, logs["state"][0])
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")

@@ -86,8 +86,11 @@ def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> t
 
     The diagram exports nothing; the loggers record (at `scenario.log_period`):
     ``state`` (the plant's state), ``desired_state``, ``net_actuation`` (the robot's joint
-    torques, PD included, N m), ``cop_W``, ``normal_force``, ``foot_normal_forces``,
-    ``support_margin``.
+    torques, PD included, N m), ``generalized_acceleration`` (the plant's, of the last step),
+    ``cop_W``, ``normal_force``, ``foot_normal_forces``, ``support_margin``. The multibody ZMP
+    is computed from ``state`` and ``generalized_acceleration`` after the run
+    (`hoap_drake.scenarios.metrics`), with the same function the `MultibodyZmp` system wraps,
+    so that no Python runs in the loop for it.
     """
     builder = DiagramBuilder()
     plant, scene_graph, model = AddScenarioPlant(builder, scenario)
@@ -111,6 +114,8 @@ def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> t
         "desired_state": LogVectorOutput(source.get_output_port(), builder, period),
         "net_actuation": LogVectorOutput(plant.get_net_actuation_output_port(model), builder,
                                          period),
+        "generalized_acceleration": LogVectorOutput(
+            plant.get_generalized_acceleration_output_port(), builder, period),
     }
     for port in ("cop_W", "normal_force", "foot_normal_forces", "support_margin"):
         loggers[port] = LogVectorOutput(cop.GetOutputPort(port), builder, period)

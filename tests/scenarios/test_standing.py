@@ -98,3 +98,11 @@ def test_the_seed_matters(tmp_path):
     assert not np.array_equal(states[0], states[1])
     # The perturbation is of the order of the configured 0.002 rad.
     assert 1e-4 < np.max(np.abs(states[0][7:35] - states[1][7:35])) < 0.02
+
+
+def test_multibody_zmp_equals_the_center_of_pressure_within_2_mm(standing_run):
+    summary, out = standing_run
+    logs = np.load(out / "logs.npz")
+    settled = logs["t"] >= 0.5
+    diff = np.linalg.norm(logs["zmp_W"][settled] - logs["cop_W"][settled], axis=1)
+    assert np.all(diff < 0.002)
