@@ -5,6 +5,8 @@
   same directives, plant config and in-plant PD, a constant desired state, nothing else), so
   the overhead of our systems is a ratio measured on the same machine in the same minute.
 - ``standing_recorded``: the same with the Meshcat recording on.
+- ``standing_point_feet``: the `standing` scenario with the corner-point soles
+  (``hoap3_point_feet.urdf``) instead of the hydroelastic boxes, no recording.
 - ``triple_pendulum_inverse_dynamics``: the cost per sample of the vectorised closed-form
   inverse dynamics (thesis eq. 2.34) on 100,000 samples.
 
@@ -23,7 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from hoap_drake.robot.hoap3 import posture, posture_vector
-from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
+from hoap_drake.scenarios.config import load_scenario, set_robot_model_file, shipped_scenarios
 from hoap_drake.scenarios.posture import AddScenarioPlant, PostureHandles
 from hoap_drake.scenarios.runner import make_meshcat, set_initial_state, simulate
 
@@ -71,14 +73,17 @@ def run_benchmarks(repeats: int = 3, quiet: bool = True) -> dict:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
     scenario = copy.deepcopy(load_scenario(shipped_scenarios()["standing"]))
     scenario.simulation_duration = BENCH_DURATION
+    points = copy.deepcopy(scenario)
+    set_robot_model_file(points, "package://hoap_drake/hoap3_point_feet.urdf")
     raw = {"bare_plant_rtf": [], "standing_rtf": [], "standing_recorded_rtf": [],
-           "triple_pendulum_id_s_per_sample": []}
+           "standing_point_feet_rtf": [], "triple_pendulum_id_s_per_sample": []}
     for k in range(repeats):
         if not quiet:
             print(f"bench: round {k + 1} of {repeats}")
         raw["bare_plant_rtf"].append(_bare_standing_rtf(scenario))
         raw["standing_rtf"].append(_project_standing_rtf(scenario, record=False))
         raw["standing_recorded_rtf"].append(_project_standing_rtf(scenario, record=True))
+        raw["standing_point_feet_rtf"].append(_project_standing_rtf(points, record=False))
         raw["triple_pendulum_id_s_per_sample"].append(_triple_pendulum_cost())
     med = {k: statistics.median(v) for k, v in raw.items()}
     return {
@@ -88,6 +93,7 @@ def run_benchmarks(repeats: int = 3, quiet: bool = True) -> dict:
         "ratios": {
             "standing_over_bare": med["standing_rtf"] / med["bare_plant_rtf"],
             "recorded_over_bare": med["standing_recorded_rtf"] / med["bare_plant_rtf"],
+            "point_feet_over_bare": med["standing_point_feet_rtf"] / med["bare_plant_rtf"],
         },
         "raw": raw,
     }
@@ -101,6 +107,8 @@ def print_table(results: dict) -> None:
          f"{ratios['standing_over_bare']:.2f}"),
         ("standing scenario, Meshcat recording", f"{med['standing_recorded_rtf']:.2f}x",
          f"{ratios['recorded_over_bare']:.2f}"),
+        ("standing scenario, point-contact soles", f"{med['standing_point_feet_rtf']:.2f}x",
+         f"{ratios['point_feet_over_bare']:.2f}"),
         ("triple-pendulum inverse dynamics, per sample",
          f"{med['triple_pendulum_id_s_per_sample'] * 1e9:.0f} ns", ""),
     ]

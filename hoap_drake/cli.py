@@ -4,6 +4,7 @@
     hoap-drake list
     hoap-drake diagram NAME|PATH [--out-dir DIR]
     hoap-drake bench [--out FILE] [--repeats N]
+    hoap-drake dynamics [--out DIR]
     hoap-drake model [--check]
 
 Errors print one line (`hoap-drake: error: ...`) and exit with status 2; `--debug` shows the
@@ -85,6 +86,16 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_dynamics(args) -> int:
+    from hoap_drake.robot.dynamics_demo import run_dynamics_demo
+
+    out = Path(args.out)
+    summary = run_dynamics_demo(out)
+    print(f"dynamics: CRBA vs ABA max |diff| {summary['crba_aba_max_abs_diff']:.2e} rad/s^2, "
+          f"vs the trajectory {summary['crba_max_abs_error_vs_reference']:.2e}; outputs in {out}/")
+    return 0
+
+
 def _cmd_model(args) -> int:
     from hoap_drake.robot.hoap3 import MODELS_DIR
     from hoap_drake.robot.urdf import URDF_FILES, hoap3_urdf_text, write_hoap3_urdfs
@@ -129,6 +140,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=3)
     bench.add_argument("--quiet", action="store_true")
     bench.set_defaults(func=_cmd_bench)
+
+    dynamics = sub.add_parser("dynamics", help="inverse / forward dynamics of arm circles "
+                              "(thesis fig. 2.19, 2.20)")
+    dynamics.add_argument("--out", default="out/dynamics")
+    dynamics.set_defaults(func=_cmd_dynamics)
 
     model = sub.add_parser("model", help="rewrite models/hoap3*.urdf from the joint table")
     model.add_argument("--check", action="store_true", help="only check they are up to date")

@@ -19,6 +19,7 @@ directives:
 visualization:
   publish_period: 0.03125
   publish_contacts: true
+log_period: 0.01
 robot:
   model_instance: hoap3
   initial_posture: standing

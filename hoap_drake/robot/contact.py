@@ -56,7 +56,12 @@ def contact_wrench_on_model(plant: MultibodyPlant, contact_results: ContactResul
     def add(body_index, force, point, torque=None):
         nonlocal f, M
         f = f + force
-        M = M + np.cross(point, force) + (torque if torque is not None else 0.0)
+        # point x force, written out: np.cross costs ~20 us per call on 3-vectors.
+        M = M + np.array([point[1] * force[2] - point[2] * force[1],
+                          point[2] * force[0] - point[0] * force[2],
+                          point[0] * force[1] - point[1] * force[0]])
+        if torque is not None:
+            M = M + torque
         per_body[body_index] = per_body.get(body_index, 0.0) + force[2]
 
     def in_model(body_index):

@@ -48,8 +48,6 @@ must have unit norm (to 1e-6). SI units: rad, m, s, N m, N.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -60,6 +58,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, MultibodyForces
 
 from hoap_drake.errors import DataError, ModelError
+from hoap_drake.io import save_figure_atomic
 
 __all__ = [
     "MakeHoap3DynamicsPlant",
@@ -484,14 +483,4 @@ def plot_forward_dynamics_comparison(result: dict, path, *,
         ax.legend(fontsize=7, ncol=2)
     fig.suptitle(f"CRBA vs ABA: max |diff| {result.get('max_abs_diff', float('nan')):.2e}, "
                  f"max rel {result.get('max_rel_diff', float('nan')):.2e}", fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, format=fmt, dpi=120)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return save_figure_atomic(fig, path)

@@ -172,6 +172,16 @@ def validate_scenario(s: Scenario, where: str) -> None:
             raise ConfigError(str(e)) from e
 
 
+def set_robot_model_file(scenario: Scenario, url: str) -> None:
+    """Points the directive that adds the robot (`robot.model_instance`) at another model file,
+    e.g. ``package://hoap_drake/hoap3_point_feet.urdf``."""
+    for d in scenario.directives:
+        if d.add_model is not None and d.add_model.name == scenario.robot.model_instance:
+            d.add_model.file = url
+            return
+    raise ConfigError(f"no directive adds the model {scenario.robot.model_instance!r}")
+
+
 def shipped_scenarios() -> dict[str, Path]:
     """The scenario files in `sims/`, by name (the file's stem)."""
     return {p.stem: p for p in sorted(SIMS_DIR.glob("*.yaml"))}

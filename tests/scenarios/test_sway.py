@@ -7,7 +7,7 @@ the comparison of the two is a measured fact.
 import numpy as np
 import pytest
 
-from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
+from hoap_drake.scenarios.config import load_scenario, set_robot_model_file, shipped_scenarios
 from hoap_drake.scenarios.runner import run_scenario
 
 VARIANTS = {"hydroelastic": "package://hoap_drake/hoap3.urdf",
@@ -17,7 +17,7 @@ VARIANTS = {"hydroelastic": "package://hoap_drake/hoap3.urdf",
 @pytest.fixture(scope="module", params=sorted(VARIANTS))
 def sway_run(request, tmp_path_factory):
     scenario = load_scenario(shipped_scenarios()["sway"])
-    scenario.directives[0].add_model.file = VARIANTS[request.param]
+    set_robot_model_file(scenario, VARIANTS[request.param])
     out = tmp_path_factory.mktemp(f"sway_{request.param}")
     summary = run_scenario(scenario, "sway", out, record=False)
     return summary, dict(np.load(out / "logs.npz")), request.param
