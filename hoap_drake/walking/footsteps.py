@@ -1,0 +1,752 @@
+"""Footstep plans, their phases, the ZMP reference, support polygons and swing-foot trajectories.
+
+Thesis 2.3 (walking experiment 2.3.4): one step is a double-support phase (20 % of the step time),
+during which the ZMP moves onto the new stance foot, then a single-support phase (80 %), during
+which the other foot swings to its next footstep. Plain numpy / scipy; no Drake systems here.
+
+Frames: x forward, y left, z up. A footstep is the pose on the floor of a foot's sole frame
+(``RLEG_SOLE`` / ``LLEG_SOLE``): origin on the sole plane directly below the ankle axes, axes
+parallel to the foot, given as (x, y, yaw) in World.
+
+Conventions
+-----------
+- ``FootstepPlan.steps``: ``steps[0]`` and ``steps[1]`` are the initial poses of the two feet,
+  ``steps[0]`` being the foot that swings *first*; ``steps[2:]`` are the placed footsteps in
+  order, sides alternating, ``steps[2]`` on the side of ``steps[0]``. Step ``i`` (0-based,
+  ``i < n_steps``) moves the foot at ``steps[i]`` to ``steps[i + 2]`` while standing on
+  ``steps[i + 1]``.
+- Timing: ``initial_hold`` (double support, ZMP at the midpoint of the initial feet), then per
+  step a double support of ``double_support_fraction * step_time`` (the ZMP moves to the stance
+  sole's centre) and a single support of the rest (the other foot swings), then a final double
+  support (``double_support_fraction * step_time``, the ZMP moves to the midpoint of the final
+  feet) and ``final_hold``. ``duration = initial_hold + n_steps * step_time + T_ds + final_hold``.
+- ZMP target: the geometric centre of the stance sole, 14 mm ahead of the ankle and 5 mm
+  outboard, not the ankle. The centre is the point of the sole farthest from its edges (36.5 mm,
+  half the sole's width), whereas the ankle is only 31.5 mm from the inboard edge: aiming at the
+  centre gives the largest margin for tracking errors. Double-support targets are midpoints of
+  the two sole centres. The transfer is a cubic smoothstep (zero ZMP velocity at both ends).
+- Step length / reach: measured in the stance foot's frame as the distance from the new foot's
+  sole origin to its nominal place beside the stance foot, (0, +-step_width). The default limit
+  ``max_step_length`` comes from the leg (see ``leg_reach_step_length``).
+- Yaws are continuous along a plan (not wrapped: a full turn ends at 2 pi); the yaw limits
+  compare wrapped differences.
+- Sampling: times ``t_k = k T``, ``k = 0 .. ceil(duration / T)``; when T does not divide the
+  duration, the last sample lies just past the end and holds the final values.
+
+Straight plans: ``straight_plan(n)`` takes exactly n steps; the first n - 1 each put the swing
+foot ``step_length`` ahead of the other, the last brings the trailing foot beside the leading
+one, so the feet (and the ZMP midpoint) travel ``(n - 1) * step_length``.
+
+This module must not use ``from __future__ import annotations``: Drake's ``yaml_load_typed``
+needs real types in ``GaitConfig``'s annotations.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from hoap_drake.errors import DataError, ModelError
+from hoap_drake.robot import urdf
+from hoap_drake.robot.contact import sole_corners_F
+
+SIDES = ("R", "L")
+
+#: Knee flexion of the nominal walking crouch (hip and ankle pitch 25 degrees each).
+WALK_KNEE_FLEXION = math.radians(50.0)
+#: Least knee flexion allowed at full reach (keeps the leg away from the straight-knee singularity).
+MIN_KNEE_FLEXION = math.radians(20.0)
+
+
+def leg_reach_step_length(walk_knee: float = WALK_KNEE_FLEXION,
+                          min_knee: float = MIN_KNEE_FLEXION) -> float:
+    """The longest step the legs reach, m (the default ``GaitConfig.max_step_length``).
+
+    With equal thigh and shank (l = 0.105 m each), a knee flexion q puts the ankle
+    2 l cos(q / 2) from the hip. Walking keeps the hips at the height of the nominal crouch,
+    h = 2 l cos(walk_knee / 2) above the ankles (0.190 m at 50 degrees). At touch-down the pelvis
+    is midway between the feet, so each leg reaches s / 2 horizontally from below its hip; with
+    the knee still bent by at least ``min_knee`` (leg length 2 l cos(min_knee / 2) = 0.207 m at
+    20 degrees), s = 2 sqrt(l_max^2 - h^2) = 0.163 m.
+    """
+    leg = urdf.THIGH + urdf.SHANK
+    h = leg * math.cos(walk_knee / 2)
+    l_max = leg * math.cos(min_knee / 2)
+    if l_max <= h:
+        raise ModelError(f"leg_reach_step_length: min_knee {min_knee:.3f} rad must be less than "
+                         f"walk_knee {walk_knee:.3f} rad; lower min_knee")
+    return 2.0 * math.sqrt(l_max ** 2 - h ** 2)
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a, dtype=float) + math.pi) % (2 * math.pi) - math.pi
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def sole_centre_S(side: str) -> np.ndarray:
+    """The geometric centre of a sole in its sole frame (x, y), m: 14 mm ahead, 5 mm outboard."""
+    out = -1.0 if side == "R" else 1.0
+    return np.array([(urdf.SOLE_TOE - urdf.SOLE_HEEL) / 2,
+                     out * (urdf.SOLE_OUTBOARD - urdf.SOLE_INBOARD) / 2])
+
+
+def _ccw(poly: np.ndarray) -> np.ndarray:
+    x, y = poly[:, 0], poly[:, 1]
+    area2 = np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    return poly if area2 > 0 else poly[::-1]
+
+
+# Corners of each sole in its sole frame, counter-clockwise (4 x 2).
+_SOLE_CORNERS_S = {side: _ccw(sole_corners_F(side)[[0, 1, 3, 2], :2]) for side in SIDES}
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """A foot's sole frame on the floor: side "R" or "L", position (x, y) in m, yaw in rad."""
+
+    side: str
+    x: float
+    y: float
+    yaw: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+    def to_world(self, p_S) -> np.ndarray:
+        """Points (..., 2) in this sole frame -> World (x, y)."""
+        return np.asarray(p_S, dtype=float) @ _rot(self.yaw).T + self.xy
+
+    def to_local(self, p_W) -> np.ndarray:
+        """Points (..., 2) in World (x, y) -> this sole frame."""
+        return (np.asarray(p_W, dtype=float) - self.xy) @ _rot(self.yaw)
+
+    def sole_centre(self) -> np.ndarray:
+        """The sole's geometric centre in World (x, y)."""
+        return self.to_world(sole_centre_S(self.side))
+
+    def corners(self) -> np.ndarray:
+        """The sole's four corners in World (4 x 2), counter-clockwise."""
+        return self.to_world(_SOLE_CORNERS_S[self.side])
+
+
+@dataclass
+class GaitConfig:
+    """Gait parameters (SI units). Loadable with ``pydrake.common.yaml.yaml_load_typed``.
+
+    Fields:
+      step_length: advance of each footstep over the previous one, m; negative walks backwards.
+      step_width: nominal lateral distance between the ankles, m (the hips' 78 mm).
+      step_time: one step, double plus single support, s.
+      double_support_fraction: share of a step in double support (thesis: 0.2).
+      swing_height: sole clearance at mid-swing, m.
+      initial_hold: double-support ZMP hold before the first step, s.
+      final_hold: hold at the end, after the final transfer, s.
+      max_step_length: reach limit (see ``leg_reach_step_length``), m.
+      max_step_yaw: largest yaw of a footstep relative to the stance foot, rad.
+
+    The loader sets fields one by one, so call ``validate()`` after loading; the plan builders
+    and ``validate_plan`` do.
+    """
+
+    step_length: float = 0.04
+    step_width: float = 0.078
+    step_time: float = 0.8
+    double_support_fraction: float = 0.2
+    swing_height: float = 0.02
+    initial_hold: float = 1.0
+    final_hold: float = 1.0
+    max_step_length: float = leg_reach_step_length()
+    max_step_yaw: float = 0.2
+
+    def __post_init__(self):
+        self.validate()
+
+    @property
+    def double_support_time(self) -> float:
+        return self.double_support_fraction * self.step_time
+
+    @property
+    def single_support_time(self) -> float:
+        return self.step_time - self.double_support_time
+
+    def validate(self) -> "GaitConfig":
+        """Raises ModelError naming the first invalid field; returns self."""
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ModelError(f"GaitConfig.{f.name} = {v!r}: must be a finite number; "
+                                 f"set it to e.g. {f.default}")
+
+        def bad(name, rule):
+            raise ModelError(f"GaitConfig.{name} = {getattr(self, name)!r}: {rule}")
+
+        if not 0.0 < self.max_step_length <= 2 * (urdf.THIGH + urdf.SHANK):
+            bad("max_step_length", f"must be in (0, {2 * (urdf.THIGH + urdf.SHANK):.3f}] m "
+                                   f"(twice the leg); the legs reach {leg_reach_step_length():.3f}")
+        if self.step_length == 0.0 or abs(self.step_length) > self.max_step_length:
+            bad("step_length", f"must be nonzero and within +-max_step_length "
+                               f"{self.max_step_length:.3f} m; use e.g. 0.04 (negative: backwards)")
+        if self.step_width <= 2 * urdf.SOLE_INBOARD:
+            bad("step_width", f"the soles overlap below {2 * urdf.SOLE_INBOARD:.3f} m "
+                              f"(inboard edges 31.5 mm from the ankles); use e.g. 0.078")
+        if self.step_width > self.max_step_length + 2 * urdf.HIP_OFFSET[1]:
+            bad("step_width", "is beyond the legs' lateral reach; use e.g. 0.078")
+        if self.step_time <= 0.0:
+            bad("step_time", "must be positive, s; use e.g. 0.8")
+        if not 0.0 < self.double_support_fraction < 1.0:
+            bad("double_support_fraction", "must be in (0, 1); the thesis uses 0.2")
+        if not 0.0 < self.swing_height < urdf.THIGH + urdf.SHANK:
+            bad("swing_height", "must be positive and below the leg length, m; use e.g. 0.02")
+        if self.initial_hold < 0.0:
+            bad("initial_hold", "must be >= 0 s; use e.g. 1.0 (start with a ZMP hold)")
+        if self.final_hold < 0.0:
+            bad("final_hold", "must be >= 0 s; use e.g. 1.0")
+        if not 0.0 < self.max_step_yaw <= math.pi / 2:
+            bad("max_step_yaw", "must be in (0, pi/2] rad; use e.g. 0.2")
+        return self
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a plan on [t0, t1).
+
+    kind "double" (both feet on the floor) or "single"; ``stance`` the sides in contact;
+    ``swing`` the swinging side (None in double support) and its start / target footsteps;
+    ``step`` the step index (None for the initial hold, final transfer and final hold);
+    ``support`` the footsteps in contact; the ZMP reference goes from ``zmp_from`` to
+    ``zmp_to`` over the phase (the two are equal in single support and in the holds).
+    """
+
+    t0: float
+    t1: float
+    kind: str
+    stance: tuple
+    swing: str | None = None
+    swing_from: Footstep | None = None
+    swing_to: Footstep | None = None
+    step: int | None = None
+    support: tuple = ()
+    zmp_from: tuple = (0.0, 0.0)
+    zmp_to: tuple = (0.0, 0.0)
+
+
+@dataclass
+class FootstepPlan:
+    """The initial feet and the placed footsteps (see the module's conventions) and the gait."""
+
+    steps: list[Footstep]
+    gait: GaitConfig = field(default_factory=GaitConfig)
+
+    @property
+    def n_steps(self) -> int:
+        """Number of steps taken (swings)."""
+        return max(len(self.steps) - 2, 0)
+
+    @property
+    def duration(self) -> float:
+        g = self.gait
+        tail = g.double_support_time if self.n_steps > 0 else 0.0
+        return g.initial_hold + self.n_steps * g.step_time + tail + g.final_hold
+
+    def step_start_time(self, i: int) -> float:
+        """Start of step i's double support, s."""
+        return self.gait.initial_hold + i * self.gait.step_time
+
+    def final_feet(self) -> tuple[Footstep, Footstep]:
+        return self.steps[-2], self.steps[-1]
+
+    def phases(self) -> list[Phase]:
+        """The phases covering [0, duration], in order."""
+        _check_structure(self)
+        g = self.gait
+        s = self.steps
+        tds, tss = g.double_support_time, g.single_support_time
+
+        def mid(a, b):
+            return tuple((a.sole_centre() + b.sole_centre()) / 2)
+
+        def centre(a):
+            return tuple(a.sole_centre())
+
+        def sides(*feet):
+            return tuple(sorted((f.side for f in feet), key=SIDES.index))
+
+        out = []
+        t = 0.0
+        z = mid(s[0], s[1])
+        out.append(Phase(t, t + g.initial_hold, "double", sides(s[0], s[1]),
+                         support=(s[0], s[1]), zmp_from=z, zmp_to=z))
+        t += g.initial_hold
+        for i in range(self.n_steps):
+            frm, stance, to = s[i], s[i + 1], s[i + 2]
+            z_next = centre(stance)
+            out.append(Phase(t, t + tds, "double", sides(frm, stance), step=i,
+                             support=(frm, stance), zmp_from=z, zmp_to=z_next))
+            t += tds
+            z = z_next
+            out.append(Phase(t, t + tss, "single", (stance.side,), swing=frm.side,
+                             swing_from=frm, swing_to=to, step=i, support=(stance,),
+                             zmp_from=z, zmp_to=z))
+            t += tss
+        a, b = s[-2], s[-1]
+        z_end = mid(a, b)
+        if self.n_steps > 0:
+            out.append(Phase(t, t + tds, "double", sides(a, b), support=(a, b),
+                             zmp_from=z, zmp_to=z_end))
+            t += tds
+        out.append(Phase(t, t + g.final_hold, "double", sides(a, b), support=(a, b),
+                         zmp_from=z_end, zmp_to=z_end))
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation
+
+def _check_structure(plan: FootstepPlan) -> None:
+    s = plan.steps
+    if len(s) < 2:
+        raise DataError(f"FootstepPlan: {len(s)} footsteps; it needs at least the two initial feet "
+                        "(steps[0] the first to swing, steps[1] the other)")
+    for k, f in enumerate(s):
+        if not isinstance(f, Footstep):
+            raise DataError(f"FootstepPlan.steps[{k}] is a {type(f).__name__}, not a Footstep")
+        if f.side not in SIDES:
+            raise DataError(f"FootstepPlan.steps[{k}].side = {f.side!r}: must be 'R' or 'L'")
+        if not all(math.isfinite(v) for v in (f.x, f.y, f.yaw)):
+            raise DataError(f"FootstepPlan.steps[{k}] = ({f.x}, {f.y}, {f.yaw}): not finite")
+    if s[0].side == s[1].side:
+        raise DataError(f"FootstepPlan: the initial feet steps[0], steps[1] are both "
+                        f"{s[0].side!r}; give one right and one left foot")
+    for k in range(2, len(s)):
+        if s[k].side != s[k - 2].side:
+            raise DataError(f"FootstepPlan.steps[{k}] (step {k - 2}) is {s[k].side!r} but sides "
+                            f"must alternate: expected {s[k - 2].side!r}")
+
+
+def _polygons_overlap(A: np.ndarray, B: np.ndarray, tol: float = 1e-9) -> bool:
+    """True if two convex polygons share more than a boundary (separating-axis test)."""
+    for P in (A, B):
+        e = np.roll(P, -1, axis=0) - P
+        normals = np.c_[e[:, 1], -e[:, 0]]
+        for n in normals:
+            pa, pb = A @ n, B @ n
+            if pa.max() <= pb.min() + tol * np.linalg.norm(n) or \
+                    pb.max() <= pa.min() + tol * np.linalg.norm(n):
+                return False
+    return True
+
+
+def _quintic(tau):
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+
+
+def _check_pair(stance: Footstep, foot: Footstep, where: str) -> None:
+    """The foot must be on its side of the stance foot, soles apart."""
+    p = stance.to_local(foot.xy)
+    if (foot.side == "L" and p[1] <= 0) or (foot.side == "R" and p[1] >= 0):
+        raise DataError(f"{where}: the left foot is on the right of the right foot "
+                        f"(lateral offset {p[1]:+.3f} m in the {stance.side} stance frame); "
+                        "swap or move the footstep")
+    if _polygons_overlap(stance.corners(), foot.corners()):
+        raise DataError(f"{where}: the {foot.side} sole at ({foot.x:.3f}, {foot.y:.3f}) overlaps "
+                        f"the {stance.side} stance sole at ({stance.x:.3f}, {stance.y:.3f}); "
+                        "widen or move the footstep")
+
+
+def validate_plan(plan: FootstepPlan) -> FootstepPlan:
+    """Checks a plan; raises DataError naming the step (index, start time) and the limit.
+
+    Checks: structure (sides alternate), the initial feet apart and in order, and for each step
+    the target on its side of the stance foot, the soles not overlapping at touch-down nor along
+    the swing, the reach (``max_step_length``) and the yaw relative to the stance foot
+    (``max_step_yaw``). Returns the plan.
+    """
+    if not isinstance(plan.gait, GaitConfig):
+        raise DataError(f"FootstepPlan.gait is a {type(plan.gait).__name__}, not a GaitConfig")
+    g = plan.gait.validate()
+    _check_structure(plan)
+    s = plan.steps
+    _check_pair(s[1], s[0], "initial feet")
+    tau = np.linspace(0.0, 1.0, 9)[1:-1]
+    for i in range(plan.n_steps):
+        frm, stance, to = s[i], s[i + 1], s[i + 2]
+        where = f"step {i} ({to.side} foot, t = {plan.step_start_time(i):.2f} s)"
+        _check_pair(stance, to, where)
+        # The swing path (the same interpolation as foot_trajectories) must clear the stance sole.
+        dyaw = float(wrap_angle(to.yaw - frm.yaw))
+        for sv in _quintic(tau):
+            q = frm.xy + sv * (to.xy - frm.xy)
+            mid = Footstep(frm.side, q[0], q[1], frm.yaw + sv * dyaw)
+            if _polygons_overlap(stance.corners(), mid.corners()):
+                raise DataError(f"{where}: the swinging sole passes over the {stance.side} stance "
+                                f"sole near ({q[0]:.3f}, {q[1]:.3f}); add an intermediate step")
+        nominal = np.array([0.0, g.step_width if to.side == "L" else -g.step_width])
+        length = float(np.linalg.norm(stance.to_local(to.xy) - nominal))
+        if length > g.max_step_length + 1e-9:
+            raise DataError(f"{where}: length {length:.3f} m from the stance foot exceeds "
+                            f"max_step_length {g.max_step_length:.3f} m; shorten the step")
+        yaw = float(wrap_angle(to.yaw - stance.yaw))
+        if abs(yaw) > g.max_step_yaw + 1e-9:
+            raise DataError(f"{where}: yaw {yaw:+.3f} rad relative to the stance foot exceeds "
+                            f"max_step_yaw {g.max_step_yaw:.3f} rad; turn over more steps")
+    return plan
+
+
+# ---------------------------------------------------------------------------------------------
+# Builders
+
+def _plan_from_centres(centres, gait: GaitConfig, first_swing: str) -> FootstepPlan:
+    """Footsteps from centre poses (x, y, yaw): the feet stand at +-step_width / 2 beside them.
+
+    centres[0] holds both initial feet; centres[j], j >= 1, the j-th placed footstep, whose
+    side alternates starting with ``first_swing``.
+    """
+    if first_swing not in SIDES:
+        raise DataError(f"first_swing = {first_swing!r}: must be 'R' or 'L'")
+    other = "L" if first_swing == "R" else "R"
+    half = gait.step_width / 2
+
+    def foot(side, c):
+        x, y, yaw = c
+        off = _rot(yaw) @ np.array([0.0, half if side == "L" else -half])
+        return Footstep(side, float(x + off[0]), float(y + off[1]), float(yaw))
+
+    steps = [foot(first_swing, centres[0]), foot(other, centres[0])]
+    for j, c in enumerate(centres[1:]):
+        steps.append(foot(first_swing if j % 2 == 0 else other, c))
+    return validate_plan(FootstepPlan(steps, gait))
+
+
+def _start(start) -> tuple[float, float, float]:
+    try:
+        x, y, yaw = (float(v) for v in start)
+    except (TypeError, ValueError):
+        raise DataError(f"start = {start!r}: must be (x, y, yaw)") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise DataError(f"start = {start!r}: must be finite")
+    return x, y, yaw
+
+
+def straight_plan(n_steps: int, gait: GaitConfig | None = None, *, start=(0.0, 0.0, 0.0),
+                  first_swing: str = "R") -> FootstepPlan:
+    """n_steps straight steps from feet side by side at ``start`` (x, y, yaw of their midpoint).
+
+    Steps 0 .. n - 2 each put the swing foot ``step_length`` ahead of the other foot (behind,
+    when negative: walking backwards, still facing ``yaw``); the last step brings the trailing
+    foot beside the leading one. The feet travel (n_steps - 1) * step_length.
+    """
+    gait = (gait or GaitConfig()).validate()
+    if int(n_steps) != n_steps or n_steps < 0:
+        raise DataError(f"straight_plan: n_steps = {n_steps!r} must be a non-negative integer")
+    x0, y0, yaw = _start(start)
+    d = _rot(yaw) @ np.array([1.0, 0.0])
+    centres = [(x0, y0, yaw)]
+    for j in range(1, int(n_steps) + 1):
+        k = min(j, int(n_steps) - 1)
+        centres.append((x0 + k * gait.step_length * d[0], y0 + k * gait.step_length * d[1], yaw))
+    return _plan_from_centres(centres, gait, first_swing)
+
+
+def lateral_plan(n_steps: int, gait: GaitConfig | None = None, direction: int = +1, *,
+                 start=(0.0, 0.0, 0.0), step: float | None = None) -> FootstepPlan:
+    """Side steps: direction +1 to the left, -1 to the right; n_steps (even) swings.
+
+    The leading foot (the one on the side of motion) swings first, ``step`` (default
+    |step_length|) outwards; the trailing foot follows back to ``step_width``. The feet end
+    together, (n_steps / 2) * step further to the side.
+    """
+    gait = (gait or GaitConfig()).validate()
+    if int(n_steps) != n_steps or n_steps < 0 or n_steps % 2:
+        raise DataError(f"lateral_plan: n_steps = {n_steps!r} must be an even non-negative "
+                        "integer (each side step is a leading and a trailing swing)")
+    if direction not in (+1, -1):
+        raise DataError(f"lateral_plan: direction = {direction!r} must be +1 (left) or -1 (right)")
+    dy = abs(gait.step_length) if step is None else float(step)
+    if not (math.isfinite(dy) and dy > 0):
+        raise DataError(f"lateral_plan: step = {step!r} must be a positive length, m")
+    x0, y0, yaw = _start(start)
+    d = _rot(yaw) @ np.array([0.0, float(direction)])
+    centres = [(x0, y0, yaw)]
+    for j in range(1, int(n_steps) + 1):
+        k = (j + 1) // 2
+        centres.append((x0 + k * dy * d[0], y0 + k * dy * d[1], yaw))
+    return _plan_from_centres(centres, gait, "L" if direction > 0 else "R")
+
+
+def plan_along_path(path_xy, gait: GaitConfig | None = None, *, start_yaw: float | None = None,
+                    final_yaw: float | None = None, first_swing: str | None = None
+                    ) -> FootstepPlan:
+    """Footsteps that carry the feet's midpoint along a COM path (P x 2, World x-y, m).
+
+    The feet start side by side around path[0] facing ``start_yaw`` (default: along the first
+    segment; against it for a negative ``step_length``, which walks backwards). Centre poses
+    advance along the arc length, the feet placed +-step_width / 2 across the path and facing
+    along the segment they stand on (against it, backwards):
+
+    - the path is cut at its sharp corners (vertices turning by more than ``max_step_yaw``, as
+      in an RRT path); each piece is walked in equal steps of at most |step_length|, shorter
+      where the path bends so fast that one step would turn by more than ``max_step_yaw``, the
+      last step of a piece landing on its end;
+    - at a corner, and at the start and the end when ``start_yaw`` / ``final_yaw`` ask for it,
+      the feet turn in place about the centre in equal increments of at most ``max_step_yaw``,
+      two steps each: the foot on the side of the turn opens first, the other closes parallel
+      beside it (one extra step first if the closing foot is due). Turning the outer foot first
+      would swing its toe towards the inner sole (a 1.3 mm gap at 0.2 rad and 78 mm width,
+      against 6.9 mm for opening first);
+    - a last step brings the feet together, facing ``final_yaw`` (default: the last segment).
+
+    ``first_swing`` defaults to the side of the first turn (that foot opens away from the
+    other), else "R". Raises DataError for a malformed path or an infeasible plan.
+    """
+    gait = (gait or GaitConfig()).validate()
+    P = np.asarray(path_xy, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 2 or P.shape[0] < 1:
+        raise DataError(f"plan_along_path: path_xy has shape {P.shape}; give P x 2 points (m)")
+    if not np.all(np.isfinite(P)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(P), axis=1))[0])
+        raise DataError(f"plan_along_path: path_xy row {bad} is not finite")
+    for name, v in (("start_yaw", start_yaw), ("final_yaw", final_yaw)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v)):
+            raise DataError(f"plan_along_path: {name} = {v!r} must be a finite angle (rad)")
+    # Drop repeated points, then describe the polyline by its segments.
+    keep = np.r_[True, np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-9]
+    P = P[keep]
+    seg = np.diff(P, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    S = np.r_[0.0, np.cumsum(seg_len)]
+    back = gait.step_length < 0
+    heading = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]) + (math.pi if back else 0.0))
+    if len(seg):  # continuous along the path, the first in [-pi, pi)
+        heading = heading + float(wrap_angle(heading[0])) - heading[0]
+    max_yaw = gait.max_step_yaw
+    stride = abs(gait.step_length)
+
+    def at(s):
+        """Point and heading at arc length s (a station on a vertex takes the incoming one)."""
+        i = int(np.clip(np.searchsorted(S, s, side="left") - 1, 0, len(seg) - 1))
+        return P[i] + (s - S[i]) / seg_len[i] * seg[i], heading[i]
+
+    yaw0 = float(start_yaw) if start_yaw is not None else (float(heading[0]) if len(seg) else 0.0)
+    centres = [(float(P[0, 0]), float(P[0, 1]), yaw0)]
+    if first_swing is None:  # the side of the first turn
+        first_swing = "R"
+        turns = [float(wrap_angle(heading[0] - yaw0)), *np.diff(heading)] if len(seg) else []
+        if final_yaw is not None:
+            turns.append(float(wrap_angle(final_yaw - (heading[-1] if len(seg) else yaw0))))
+        for d in turns:
+            if abs(d) > 1e-9:
+                first_swing = "L" if d > 0 else "R"
+                break
+    if first_swing not in SIDES:
+        raise DataError(f"first_swing = {first_swing!r}: must be 'R', 'L' or None")
+    other = "L" if first_swing == "R" else "R"
+
+    def due() -> str:
+        """The side of the next placed footstep."""
+        return first_swing if len(centres) % 2 == 1 else other
+
+    def turn_in_place(target):
+        """Turn about the current centre: in each increment the foot on the side of the turn
+        opens first, then the other closes beside it (parallel)."""
+        cx, cy, cyaw = centres[-1]
+        d = float(wrap_angle(target - cyaw))
+        if abs(d) <= 1e-12:
+            return
+        n = math.ceil(abs(d) / max_yaw - 1e-9)
+        if due() != ("L" if d > 0 else "R"):
+            centres.append((cx, cy, cyaw))  # the closing foot steps up beside the other first
+        for k in range(1, n + 1):
+            centres.extend([(cx, cy, cyaw + d * k / n)] * 2)
+
+    def step_to(pos, target):
+        """A centre at pos facing target, turning in place first if one step cannot."""
+        d = float(wrap_angle(target - centres[-1][2]))
+        if abs(d) > max_yaw:
+            turn_in_place(centres[-1][2] + d - math.copysign(max_yaw, d))
+        cyaw = centres[-1][2]
+        d = float(wrap_angle(target - cyaw))
+        centres.append((float(pos[0]), float(pos[1]), cyaw + d))
+
+    if len(seg):
+        turn_in_place(heading[0])
+        turns = np.abs(np.diff(heading))
+        corners = [0, *(np.flatnonzero(turns > max_yaw) + 1).tolist(), len(seg)]
+        for a, b in zip(corners, corners[1:]):
+            length = S[b] - S[a]
+            n = math.ceil(length / stride - 1e-9)
+            # Shorten the strides until no step turns by more than max_step_yaw (bounded).
+            for _ in range(64):
+                s = S[a] + length * np.arange(1, n + 1) / n
+                h = np.array([centres[-1][2], *(at(v)[1] for v in s)])
+                if np.max(np.abs(np.diff(h))) <= max_yaw + 1e-12:
+                    break
+                n += max(1, n // 4)
+            for j, v in enumerate(s):
+                pos, hj = at(v) if j < n - 1 else (P[b], at(S[b])[1])
+                step_to(pos, hj)
+            if b < len(seg):
+                turn_in_place(heading[b])
+    if final_yaw is not None:
+        turn_in_place(float(final_yaw))
+    if len(centres) > 1 and centres[-1] != centres[-2]:
+        centres.append(centres[-1])  # bring the feet together
+    return _plan_from_centres(centres, gait, first_swing)
+
+
+# ---------------------------------------------------------------------------------------------
+# Sampled references
+
+def sample_times(plan: FootstepPlan, T: float) -> np.ndarray:
+    """t_k = k T for k = 0 .. ceil(duration / T) (the last sample at or just past the end)."""
+    if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
+        raise DataError(f"sample period T = {T!r}: must be a positive number of seconds")
+    K = math.ceil(plan.duration / T - 1e-9) + 1
+    return np.arange(K) * T
+
+
+def _phase_indices(phases: list[Phase], t: np.ndarray) -> np.ndarray:
+    ends = np.array([p.t1 for p in phases])
+    idx = np.searchsorted(ends, t + 1e-9, side="right")
+    return np.minimum(idx, len(phases) - 1)
+
+
+def _smoothstep(tau):
+    tau = np.clip(tau, 0.0, 1.0)
+    return tau * tau * (3 - 2 * tau)
+
+
+def zmp_reference(plan: FootstepPlan, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ZMP reference sampled every T: (t (K,), zmp (K x 2)), m.
+
+    Held at the midpoint of the initial sole centres, moved in each double support (cubic
+    smoothstep) to the stance sole's centre, constant there in single support, and finally moved
+    to the midpoint of the final sole centres and held.
+    """
+    phases = plan.phases()
+    t = sample_times(plan, T)
+    idx = _phase_indices(phases, t)
+    zmp = np.empty((t.size, 2))
+    for k, ph in enumerate(phases):
+        m = idx == k
+        if not np.any(m):
+            continue
+        a, b = np.array(ph.zmp_from), np.array(ph.zmp_to)
+        dur = ph.t1 - ph.t0
+        tau = (t[m] - ph.t0) / dur if dur > 0 else np.ones(np.count_nonzero(m))
+        zmp[m] = a + _smoothstep(tau)[:, None] * (b - a)
+    return t, zmp
+
+
+def phase_support_polygon(phase: Phase) -> np.ndarray:
+    """The support polygon of a phase (V x 2, counter-clockwise): the stance sole in single
+    support, the convex hull of both soles in double support."""
+    pts = np.vstack([f.corners() for f in phase.support])
+    if len(phase.support) == 1:
+        return pts
+    return pts[ConvexHull(pts).vertices]
+
+
+def polygon_halfplanes(polygon: np.ndarray, M: int = 8, margin: float = 0.0) -> np.ndarray:
+    """Rows (a_x, a_y, b), a unit, with a . p <= b inside a CCW convex polygon shrunk by
+    ``margin``; padded to M rows with (0, 0, 1)."""
+    v = np.asarray(polygon, dtype=float)
+    e = np.roll(v, -1, axis=0) - v
+    length = np.linalg.norm(e, axis=1)
+    keep = length > 1e-12
+    n = np.c_[e[keep, 1], -e[keep, 0]] / length[keep, None]
+    if len(n) > M:
+        raise DataError(f"support polygon has {len(n)} edges but M = {M}; raise M")
+    rows = np.tile([0.0, 0.0, 1.0], (M, 1))
+    rows[:len(n), :2] = n
+    rows[:len(n), 2] = np.sum(n * v[keep], axis=1) - margin
+    return rows
+
+
+def support_halfplanes(plan: FootstepPlan, T: float, M: int = 8,
+                       margin: float = 0.0) -> np.ndarray:
+    """Support polygons at the zmp_reference samples as half-planes, (K, M, 3).
+
+    Row (a_x, a_y, b) means a_x x + a_y y <= b, with (a_x, a_y) a unit outward normal; the
+    polygon (stance sole in single support, hull of both soles in double support) is shrunk by
+    ``margin`` m; unused rows are (0, 0, 1). A double-support hull of two soles has at most 8
+    edges, so M = 8 always suffices.
+    """
+    if int(M) != M or M < 4:
+        raise DataError(f"support_halfplanes: M = {M!r} must be an integer >= 4")
+    if not (math.isfinite(margin) and 0.0 <= margin < urdf.SOLE_WIDTH / 2):
+        raise DataError(f"support_halfplanes: margin = {margin!r} m must be in "
+                        f"[0, {urdf.SOLE_WIDTH / 2}) (half the sole width)")
+    phases = plan.phases()
+    t = sample_times(plan, T)
+    idx = _phase_indices(phases, t)
+    rows = np.stack([polygon_halfplanes(phase_support_polygon(p), int(M), margin) for p in phases])
+    return rows[idx]
+
+
+@dataclass
+class FootTrajectory:
+    """One foot's sampled motion: sole-frame origin p (K x 3, World, m), yaw (K,), in_contact
+    (K,) bool, and their analytic rates v (K x 3, m/s) and yaw_rate (K,), rad/s."""
+
+    p: np.ndarray
+    yaw: np.ndarray
+    in_contact: np.ndarray
+    v: np.ndarray
+    yaw_rate: np.ndarray
+
+
+def foot_trajectories(plan: FootstepPlan, T: float) -> dict[str, FootTrajectory]:
+    """Both feet's trajectories at the zmp_reference samples, by side.
+
+    A foot in contact stays on its footstep. In single support the swing foot's horizontal
+    position and yaw follow a quintic time scaling (zero velocity and acceleration at lift-off
+    and touch-down) along the straight line between its footsteps, and its height is
+    h * 64 tau^3 (1 - tau)^3, which reaches ``swing_height`` h at mid-swing and has zero vertical
+    velocity and acceleration at both ends, so that the foot lands flat. Yaw is continuous
+    (unwrapped) along the plan.
+    """
+    phases = plan.phases()
+    t = sample_times(plan, T)
+    idx = _phase_indices(phases, t)
+    K = t.size
+    h = plan.gait.swing_height
+    out = {side: FootTrajectory(np.zeros((K, 3)), np.zeros(K), np.ones(K, dtype=bool),
+                                np.zeros((K, 3)), np.zeros(K)) for side in SIDES}
+    current = {f.side: (f.xy, f.yaw) for f in plan.steps[:2]}
+    for k, ph in enumerate(phases):
+        m = idx == k
+        if ph.kind == "single":
+            frm_xy, frm_yaw = current[ph.swing]
+            to_xy = ph.swing_to.xy
+            to_yaw = frm_yaw + float(wrap_angle(ph.swing_to.yaw - frm_yaw))
+        for side in SIDES:
+            tr = out[side]
+            if ph.kind == "single" and side == ph.swing:
+                if np.any(m):
+                    dur = ph.t1 - ph.t0
+                    tau = np.clip((t[m] - ph.t0) / dur, 0.0, 1.0)
+                    s = _quintic(tau)
+                    ds = 30 * tau ** 2 * (1 - tau) ** 2 / dur
+                    tr.p[m, :2] = frm_xy + s[:, None] * (to_xy - frm_xy)
+                    tr.v[m, :2] = ds[:, None] * (to_xy - frm_xy)
+                    tr.p[m, 2] = h * 64 * tau ** 3 * (1 - tau) ** 3
+                    tr.v[m, 2] = h * 64 * 3 * tau ** 2 * (1 - tau) ** 2 * (1 - 2 * tau) / dur
+                    tr.yaw[m] = frm_yaw + s * (to_yaw - frm_yaw)
+                    tr.yaw_rate[m] = ds * (to_yaw - frm_yaw)
+                    tr.in_contact[m] = False
+            elif np.any(m):
+                xy, yaw = current[side]
+                tr.p[m, :2] = xy
+                tr.yaw[m] = yaw
+        if ph.kind == "single":
+            current[ph.swing] = (to_xy, to_yaw)
+    return out
