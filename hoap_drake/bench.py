@@ -26,7 +26,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from hoap_drake.robot.hoap3 import posture, posture_vector
 from hoap_drake.scenarios.config import load_scenario, set_robot_model_file, shipped_scenarios
-from hoap_drake.scenarios.posture import AddScenarioPlant, PostureHandles
+from hoap_drake.scenarios.posture import AddScenarioPlant, ScenarioHandles
 from hoap_drake.scenarios.runner import make_meshcat, set_initial_state, simulate
 
 #: Simulated time per timed run, s.
@@ -41,7 +41,7 @@ def _bare_standing_rtf(scenario) -> float:
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(model))
     simulator = Simulator(builder.Build())
     context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    handles = PostureHandles(plant, None, model, q, [], None, {})
+    handles = ScenarioHandles(plant, None, model, q, [], None, {})
     set_initial_state(scenario, handles, context, np.random.default_rng(scenario.random_seed))
     simulator.Initialize()
     start = time.perf_counter()

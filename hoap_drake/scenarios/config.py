@@ -11,6 +11,7 @@ keyframes, fall detection and logging. Unknown keys and wrong types are errors
 import dataclasses
 import math
 import re
+import typing
 from pathlib import Path
 
 from pydrake.common.yaml import yaml_load_typed
@@ -22,6 +23,8 @@ from pydrake.visualization import VisualizationConfig
 from hoap_drake.errors import ConfigError, HoapDrakeError
 from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES, complete_posture, posture
 from hoap_drake.robot.joints import JOINT_NAMES
+from hoap_drake.walking.footsteps import GaitConfig
+from hoap_drake.walking.planner import PlannerConfig
 
 #: The folder of shipped scenario files.
 SIMS_DIR = Path(__file__).resolve().parents[2] / "sims"
@@ -70,6 +73,29 @@ class FallConfig:
 
 
 @dataclasses.dataclass
+class WalkConfig:
+    """A walk (thesis 2.3): footsteps from a straight line or a COM path, the COM planner, and
+    the walking controller.
+
+    Attributes:
+      gait: step length, width, time, double-support fraction, swing height, holds.
+      n_steps: steps of a straight walk (used when `path` is empty).
+      path: COM path waypoints [[x, y], ...] in m, starting at the robot's initial position;
+        empty for a straight walk along the initial heading.
+      first_swing: the foot that steps first on a straight walk, ``R`` or ``L``.
+      planner: the COM planner (`hoap_drake.walking.planner.PlannerConfig`).
+      feedforward: feed the inverse-dynamics torques to the actuators (else PD alone).
+    """
+
+    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
+    n_steps: int = 12
+    path: list[list[float]] = dataclasses.field(default_factory=list)
+    first_swing: str = "R"
+    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
+    feedforward: bool = True
+
+
+@dataclasses.dataclass
 class Scenario:
     """One runnable simulation; see the module docstring and `sims/*.yaml`."""
 
@@ -88,6 +114,7 @@ class Scenario:
     fall: FallConfig = dataclasses.field(default_factory=FallConfig)
     log_period: float = 0.005
     record: bool = True
+    walk: typing.Optional[WalkConfig] = None
 
 
 def load_scenario(path) -> Scenario:
@@ -152,6 +179,8 @@ def validate_scenario(s: Scenario, where: str) -> None:
     if s.robot.model_instance not in names:
         raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
                           f"(robot.model_instance); the directives add {names}")
+    if s.walk is not None:
+        _validate_walk(s.walk, where)
     base = posture(s.robot.initial_posture)
     last = -math.inf
     for k, frame in enumerate(s.motion):
@@ -170,6 +199,23 @@ def validate_scenario(s: Scenario, where: str) -> None:
                              where=f"{where}: {field}")
         except HoapDrakeError as e:
             raise ConfigError(str(e)) from e
+
+
+def _validate_walk(w: WalkConfig, where: str) -> None:
+    try:
+        w.gait.validate()
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}: walk.gait: {e}") from e
+    w.planner.validate(f"{where}: walk.planner")
+    if w.first_swing not in ("R", "L"):
+        raise ConfigError(f"{where}: walk.first_swing must be 'R' or 'L', got {w.first_swing!r}")
+    if not w.path and w.n_steps < 1:
+        raise ConfigError(f"{where}: walk.n_steps must be >= 1 for a straight walk")
+    for k, point in enumerate(w.path):
+        if len(point) != 2 or not all(math.isfinite(c) for c in point):
+            raise ConfigError(f"{where}: walk.path[{k}] must be [x, y] in m, got {point}")
+    if w.path and len(w.path) < 2:
+        raise ConfigError(f"{where}: walk.path needs at least two waypoints")
 
 
 def set_robot_model_file(scenario: Scenario, url: str) -> None:

@@ -31,16 +31,29 @@ from hoap_drake.scenarios.config import Scenario
 
 
 @dataclasses.dataclass
-class PostureHandles:
-    """What the runner needs from a posture diagram."""
+class ScenarioHandles:
+    """What the runner and the metrics need from a scenario's diagram.
+
+    Attributes:
+      plant, scene_graph, model: the plant, its scene graph and the robot's model instance.
+      q_desired: the initial posture, actuator order, rad.
+      joint_names: the actuated joints in actuator order.
+      desired_state_traj: the posture trajectory (posture scenarios), or None.
+      loggers: signal name -> VectorLogSink.
+      initial_positions: the robot's initial positions (35,) when the scenario sets them
+        itself (a walk starts in its IK solution), else None (the posture on the floor).
+      walk: the walk's plan and systems (`hoap_drake.scenarios.walk.WalkHandles`), or None.
+    """
 
     plant: MultibodyPlant
     scene_graph: object
     model: object
-    q_desired: np.ndarray  # the initial posture, actuator order, rad
+    q_desired: np.ndarray
     joint_names: list[str]
     desired_state_traj: PiecewisePolynomial | None
-    loggers: dict  # name -> VectorLogSink
+    loggers: dict
+    initial_positions: np.ndarray | None = None
+    walk: object = None
 
 
 def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> PiecewisePolynomial | None:
@@ -81,13 +94,48 @@ def AddScenarioPlant(builder: DiagramBuilder, scenario: Scenario):
     return plant, scene_graph, plant.GetModelInstanceByName(scenario.robot.model_instance)
 
 
-def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, PostureHandles]:
+def AddRobotLoggers(builder: DiagramBuilder, scenario: Scenario, plant: MultibodyPlant,
+                    scene_graph, model, extra_ports: dict) -> dict:
+    """Adds the CoP system and the loggers every scenario records (at `scenario.log_period`).
+
+    Logs ``state`` (the plant's state), ``net_actuation`` (the robot's joint torques, PD
+    included, N m), ``generalized_acceleration`` (the plant's, of the last step), ``cop_W``,
+    ``normal_force``, ``foot_normal_forces``, ``support_margin``, plus `extra_ports`
+    (name -> output port). Returns name -> VectorLogSink.
+    """
+    cop = AddCenterOfPressure(builder, plant, model, scene_graph)
+    period = scenario.log_period
+    ports = {
+        "state": plant.get_state_output_port(),
+        "net_actuation": plant.get_net_actuation_output_port(model),
+        "generalized_acceleration": plant.get_generalized_acceleration_output_port(),
+        **{name: cop.GetOutputPort(name)
+           for name in ("cop_W", "normal_force", "foot_normal_forces", "support_margin")},
+        **extra_ports,
+    }
+    loggers = {}
+    for name, port in ports.items():
+        loggers[name] = LogVectorOutput(port, builder, period)
+        loggers[name].set_name(f"log.{name}")
+    return loggers
+
+
+def AddMeshcatVisualization(builder: DiagramBuilder, scenario: Scenario, plant: MultibodyPlant,
+                            scene_graph, meshcat: Meshcat | None) -> None:
+    """Drake's visualization config into `meshcat` (nothing without one), on a null LCM bus:
+    Meshcat only, no LCM traffic (runs are headless)."""
+    if meshcat is None:
+        return
+    buses = ApplyLcmBusConfig({scenario.visualization.lcm_bus: None}, builder)
+    ApplyVisualizationConfig(scenario.visualization, builder, lcm_buses=buses, plant=plant,
+                             scene_graph=scene_graph, meshcat=meshcat)
+
+
+def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, ScenarioHandles]:
     """Builds plant + scene graph from the directives, the posture source, CoP, loggers, Meshcat.
 
-    The diagram exports nothing; the loggers record (at `scenario.log_period`):
-    ``state`` (the plant's state), ``desired_state``, ``net_actuation`` (the robot's joint
-    torques, PD included, N m), ``generalized_acceleration`` (the plant's, of the last step),
-    ``cop_W``, ``normal_force``, ``foot_normal_forces``, ``support_margin``. The multibody ZMP
+    The diagram exports nothing; the loggers record what `AddRobotLoggers` lists plus
+    ``desired_state``. The multibody ZMP
     is computed from ``state`` and ``generalized_acceleration`` after the run
     (`hoap_drake.scenarios.metrics`), with the same function the `MultibodyZmp` system wraps,
     so that no Python runs in the loop for it.
@@ -107,29 +155,12 @@ def BuildPostureDiagram(scenario: Scenario, meshcat: Meshcat | None = None) -> t
     source.set_name("hoap3.posture_source")
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(model))
 
-    cop = AddCenterOfPressure(builder, plant, model, scene_graph)
-    period = scenario.log_period
-    loggers = {
-        "state": LogVectorOutput(plant.get_state_output_port(), builder, period),
-        "desired_state": LogVectorOutput(source.get_output_port(), builder, period),
-        "net_actuation": LogVectorOutput(plant.get_net_actuation_output_port(model), builder,
-                                         period),
-        "generalized_acceleration": LogVectorOutput(
-            plant.get_generalized_acceleration_output_port(), builder, period),
-    }
-    for port in ("cop_W", "normal_force", "foot_normal_forces", "support_margin"):
-        loggers[port] = LogVectorOutput(cop.GetOutputPort(port), builder, period)
-    for name, logger in loggers.items():
-        logger.set_name(f"log.{name}")
-
-    if meshcat is not None:
-        # A null LCM bus: Meshcat only, no LCM traffic (runs are headless).
-        buses = ApplyLcmBusConfig({scenario.visualization.lcm_bus: None}, builder)
-        ApplyVisualizationConfig(scenario.visualization, builder, lcm_buses=buses, plant=plant,
-                                 scene_graph=scene_graph, meshcat=meshcat)
+    loggers = AddRobotLoggers(builder, scenario, plant, scene_graph, model,
+                              {"desired_state": source.get_output_port()})
+    AddMeshcatVisualization(builder, scenario, plant, scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name("posture")
-    return diagram, PostureHandles(plant, scene_graph, model, q_desired, names, traj, loggers)
+    return diagram, ScenarioHandles(plant, scene_graph, model, q_desired, names, traj, loggers)
 
 
 def initial_base_pose(scenario: Scenario, plant: MultibodyPlant, model) -> RigidTransform:

@@ -1,0 +1,196 @@
+"""The walking controller: COM plan + footsteps -> joint targets and feed-forward torques.
+
+Thesis 2.3.4 turns the cart-table COM into leg joint trajectories by inverse kinematics and
+checks them by inverse dynamics. `WalkingController` does both online, at the planner's period T:
+
+1. At each update (t_k = k T) it takes the planner's COM state (x, y, their rates and
+   accelerations) and jerk, which fix the COM exactly over the coming sample (the cart-table COM
+   is cubic between samples), predicts the COM at t_{k+1}, and solves the whole-body IK
+   (`hoap_drake.walking.ik.WholeBodyIK`: COM at height zc, soles on their footstep trajectories,
+   pelvis level, upper body in a fixed posture) for t_{k+1}.
+2. With the IK of t_{k-1} and t_k kept in its state, central differences give the joint
+   velocities and accelerations at t_k; `SupportInverseDynamics` turns (q, v, vdot) into the
+   joint torques that carry that motion on the supporting feet (in double support the feet
+   share the load by where the ZMP reference lies between them).
+3. Between updates the desired state is extrapolated to second order, q_d(t) = q_k + v_k dt +
+   a_k dt^2 / 2, v_d(t) = v_k + a_k dt, so the in-plant PD sees a smooth reference at the
+   plant's 1 ms step rather than a 5 ms staircase.
+
+The feed-forward torques stand in for what the real robot's stiff position servos supply: the
+simulated PD gains (joints.py) are moderate, and drake-notes measured that PD alone falls at
+every gain tried.
+
+Timing: the controller reads the planner's output at t_k, which the planner's own update at
+t_{k-1} produced for the time t_k (see `ZmpPreviewPlanner`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
+from hoap_drake.robot.hoap3 import actuated_joints, posture
+from hoap_drake.walking.feedforward import SupportInverseDynamics
+from hoap_drake.walking.footsteps import FootstepPlan, foot_trajectories, zmp_reference
+from hoap_drake.walking.ik import WholeBodyIK, sole_pose
+
+NQ, NV, NJ = 35, 34, 28
+
+
+def right_foot_share(in_contact_r: bool, in_contact_l: bool, zmp_xy, p_r, p_l) -> float:
+    """The right foot's share of the load: 1 or 0 on one foot; on two, by where the ZMP lies
+    along the segment between the feet (projected, clipped to [0, 1])."""
+    if in_contact_r and not in_contact_l:
+        return 1.0
+    if in_contact_l and not in_contact_r:
+        return 0.0
+    d = np.asarray(p_l[:2]) - np.asarray(p_r[:2])
+    s = float(np.dot(np.asarray(zmp_xy) - p_r[:2], d) / np.dot(d, d))
+    return float(np.clip(1.0 - s, 0.0, 1.0))
+
+
+class WalkingController(LeafSystem):
+    """Whole-body IK and inverse-dynamics feed-forward of a walk (module docstring).
+
+    .. pydrake_system::
+
+        name: WalkingController
+        input_ports:
+        - com_state
+        - com_jerk
+        output_ports:
+        - desired_state
+        - feedforward_torque
+        - positions_desired
+
+    Input ports:
+      com_state (6): COM (x, y) m, (xd, yd) m/s, (xdd, ydd) m/s^2 at the current sample time.
+      com_jerk (2): the COM jerk over the coming sample, m/s^3.
+
+    Output ports:
+      desired_state (56): joint angles (rad) then rates (rad/s) in actuator order, for the
+        plant's `desired_state` input (in-plant PD).
+      feedforward_torque (28): joint torques (N m) in actuator order, for the plant's actuation.
+      positions_desired (35): the planned positions of the whole robot (floating base first, in
+        the plant order of the robot), for logging.
+
+    Args:
+      plan: the footstep plan (the swing trajectories and ZMP reference come from it).
+      T: the update period, s (the planner's).
+      zc: the COM height, m.
+      upper_body: joint angles of the arms, head and waist (default: the `standing` posture).
+    """
+
+    def __init__(self, plan: FootstepPlan, T: float, zc: float, upper_body=None):
+        super().__init__()
+        self._T = T
+        self._zc = zc
+        self._plant, self._model = MakeHoap3DynamicsPlant()
+        self._context = self._plant.CreateDefaultContext()
+        self._ik = WholeBodyIK(self._plant, self._model,
+                               upper_body=upper_body if upper_body is not None else posture("standing"))
+        self._id = SupportInverseDynamics(self._plant, self._model)
+        self._feet = foot_trajectories(plan, T)
+        self._t_ref, self._zmp_ref = zmp_reference(plan, T)
+        self._K = len(self._t_ref)
+        joints = actuated_joints(self._plant, self._model)
+        self._q_joint = np.array([j.position_start() for j in joints])
+        self._v_joint = np.array([j.velocity_start() for j in joints])
+        # Discrete state: [t_k, q_{k-1} (35), q_k (35), v_k (34), a_k (34), tau_k (28)].
+        self._i_t = 0
+        self._i_qprev = slice(1, 1 + NQ)
+        self._i_q = slice(1 + NQ, 1 + 2 * NQ)
+        self._i_v = slice(1 + 2 * NQ, 1 + 2 * NQ + NV)
+        self._i_a = slice(1 + 2 * NQ + NV, 1 + 2 * NQ + 2 * NV)
+        self._i_tau = slice(1 + 2 * NQ + 2 * NV, 1 + 2 * NQ + 2 * NV + NJ)
+        q0 = self.positions_at(0, self._zmp_ref[0])
+        x0 = np.zeros(1 + 2 * NQ + 2 * NV + NJ)
+        x0[self._i_qprev] = q0
+        x0[self._i_q] = q0
+        self._state = self.DeclareDiscreteState(x0)
+        self._com_state = self.DeclareVectorInputPort("com_state", 6)
+        self._com_jerk = self.DeclareVectorInputPort("com_jerk", 2)
+        self.DeclarePeriodicDiscreteUpdateEvent(T, 0.0, self._update)
+        self.DeclareVectorOutputPort("desired_state", 2 * NJ, self._calc_desired_state,
+                                     prerequisites_of_calc={self.time_ticket(),
+                                                            self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("feedforward_torque", NJ, self._calc_feedforward,
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("positions_desired", NQ, self._calc_positions,
+                                     prerequisites_of_calc={self.discrete_state_ticket(self._state)})
+        self._initial_positions = q0
+
+    @property
+    def initial_positions(self) -> np.ndarray:
+        """The robot's positions (35,) at t = 0: the IK of the plan's first sample."""
+        return self._initial_positions.copy()
+
+    def positions_at(self, k: int, com_xy) -> np.ndarray:
+        """The IK positions (35,) for sample k with the COM at (com_xy, zc)."""
+        k = int(np.clip(k, 0, self._K - 1))
+        fr, fl = self._feet["R"], self._feet["L"]
+        X_WP, qj = self._ik.solve(np.r_[com_xy, self._zc], sole_pose(fr.p[k], fr.yaw[k]),
+                                  sole_pose(fl.p[k], fl.yaw[k]),
+                                  where=f"t = {k * self._T:.3f} s")
+        return self._ik.full_positions(X_WP, qj)
+
+    def _qdot_to_v(self, q, qdot):
+        self._plant.SetPositions(self._context, q)
+        return self._plant.MapQDotToVelocity(self._context, qdot)
+
+    def _update(self, context, discrete_state):
+        T = self._T
+        k = int(round(context.get_time() / T))
+        x = discrete_state.get_vector(0).CopyToVector()
+        s = self._com_state.Eval(context)
+        j = self._com_jerk.Eval(context)
+        p, v, a = s[0:2], s[2:4], s[4:6]
+        if k == 0:
+            # At rest at the start: the previous sample is the current one.
+            q_prev = q_k = x[self._i_q]
+        else:
+            q_prev, q_k = x[self._i_qprev], x[self._i_q]
+        com_next = p + v * T + a * T * T / 2 + j * T ** 3 / 6
+        q_next = self.positions_at(k + 1, com_next)
+        v_minus = self._qdot_to_v(q_k, (q_k - q_prev) / T)
+        v_plus = self._qdot_to_v(q_k, (q_next - q_k) / T)
+        v_k = 0.5 * (v_minus + v_plus)
+        a_k = (v_plus - v_minus) / T
+        kk = min(k, self._K - 1)
+        fr, fl = self._feet["R"], self._feet["L"]
+        share = right_foot_share(fr.in_contact[kk], fl.in_contact[kk], self._zmp_ref[kk],
+                                 fr.p[kk], fl.p[kk])
+        tau, _ = self._id.solve(q_k, v_k, a_k, share, where=f"t = {k * T:.3f} s")
+        x[self._i_t] = k * T
+        x[self._i_qprev] = q_k
+        x[self._i_q] = q_next
+        x[self._i_v] = v_k
+        x[self._i_a] = a_k
+        x[self._i_tau] = tau
+        discrete_state.get_mutable_vector(0).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    # The state after the update at t_k holds q_{k+1} as "current" for the next update; the
+    # desired state at t in [t_k, t_{k+1}) is the expansion about q_k = the state's q_prev.
+    def _calc_desired_state(self, context, output: BasicVector):
+        x = context.get_discrete_state(0).get_value()
+        dt = context.get_time() - x[self._i_t]
+        q = x[self._i_qprev][self._q_joint]
+        v = x[self._i_v][self._v_joint]
+        a = x[self._i_a][self._v_joint]
+        output.SetFromVector(np.r_[q + v * dt + 0.5 * a * dt * dt, v + a * dt])
+
+    def _calc_feedforward(self, context, output: BasicVector):
+        output.SetFromVector(context.get_discrete_state(0).get_value()[self._i_tau])
+
+    def _calc_positions(self, context, output: BasicVector):
+        output.SetFromVector(context.get_discrete_state(0).get_value()[self._i_qprev])
+
+
+def AddWalkingController(builder, plan: FootstepPlan, T: float, zc: float, *,
+                         name: str = "hoap3.walking_controller", upper_body=None) -> WalkingController:
+    """Adds a WalkingController to `builder` (connect its ports yourself)."""
+    system = builder.AddSystem(WalkingController(plan, T, zc, upper_body))
+    system.set_name(name)
+    return system

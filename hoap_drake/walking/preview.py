@@ -1,0 +1,357 @@
+"""Cart-table preview control of the ZMP (thesis 2.3.3, eq. 2.64-2.75).
+
+Kajita et al. (2003) generate the COM trajectory from a ZMP reference with the optimal preview
+servo of Katayama et al. (1985). Per horizontal axis the cart-table model is
+
+    d/dt (x, xd, xdd) = [[0, 1, 0], [0, 0, 1], [0, 0, 0]] (x, xd, xdd) + (0, 0, 1) u   (eq. 2.68)
+    p = x - (zc / g) xdd                                                                (eq. 2.64)
+
+with the COM jerk ``u`` held constant over each sample period ``T`` (so the COM is a cubic
+between samples). Discretised (eq. 2.71-2.72):
+
+    x_{k+1} = A x_k + B u_k,  A = [[1, T, T^2/2], [0, 1, T], [0, 0, 1]],  B = (T^3/6, T^2/2, T)
+    p_k     = C x_k,          C = (1, 0, -zc/g)
+
+Two slips of the printed equations are corrected here (see ``reference/thesis-map.md``):
+eq. 2.69 and 2.72 print ``C = (1, 0, +zc/g)``, which contradicts eq. 2.64 and 2.66 (the table
+tips the other way); and eq. 2.71 prints the last entry of the input vector as ``xddot``; it is
+``T``. The tests check both readings (``C`` against ``p = x - zc/g xdd`` and ``B`` against the
+exact integral of a constant jerk).
+
+The servo (Katayama's incremental form, the cost of eq. 2.74)
+-------------------------------------------------------------
+With ``e_k = p_k - p_ref_k`` and the augmented state ``X_k = (e_k, dx_k)``, ``dx_k = x_k -
+x_{k-1}``, the incremental system is
+
+    X_{k+1} = At X_k + Bt du_k - (1, 0, 0, 0) dp_ref_{k+1},
+    At = [[1, C A], [0, A]],  Bt = (C B, B),
+
+and the cost ``sum Qe e^2 + dx' Qx dx + R du^2`` (eq. 2.74) gives, from the discrete algebraic
+Riccati equation ``P`` of ``(At, Bt, diag(Qe, Qx), R)``,
+
+    [Gi, Gx] = (R + Bt' P Bt)^-1 Bt' P At,
+    Gp(j)    = -(R + Bt' P Bt)^-1 Bt' (Ac')^(j-1) P (1, 0, 0, 0)',   Ac = At - Bt [Gi, Gx].
+
+Summing the incremental law over time gives the control law used here (eq. 2.75):
+
+    u_k = -Gi sum_{i<=k} e_i - Gx x_k - sum_{j=1..N} Gp(j) p_ref(k+j).
+
+With this sign convention ``Gi`` and ``Gx`` come out positive and ``Gp(1) = -Gi``; ``Gp(j)``
+is mostly negative and decays to zero over the preview window. Kajita's check (zc = 0.814 m,
+T = 5 ms, Qe = 1, Qx = 0, R = 1e-6) gives Gi = 618.70 and Gx = (72719.4, 21549.6, 177.01).
+
+``preview_com`` runs the servo over a whole reference with ``PreviewController`` (the same step
+code a Drake system will call), both axes at once (arrays with two columns: x, y). Beyond the
+last sample the reference is held at its last value. Start and end the reference with a hold
+(about one preview window): without one the model ZMP spikes at t = 0 and the COM ends off
+target.
+
+SI units: m, s; jerk in m/s^3.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from hoap_drake.errors import DataError, ModelError
+
+__all__ = [
+    "PreviewResult",
+    "PreviewController",
+    "cart_table_model",
+    "preview_gains",
+    "preview_com",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Parameter checks (shared with mpc.py and drake_reference.py)
+# --------------------------------------------------------------------------------------------
+def _positive(name: str, value, unit: str, example: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not math.isfinite(v) or v <= 0:
+        raise ModelError(
+            f"{name}: expected a positive finite value in {unit}, got {value!r}; "
+            f"pass e.g. {example}"
+        )
+    return v
+
+
+def _nonnegative(name: str, value, example: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not math.isfinite(v) or v < 0:
+        raise ModelError(
+            f"{name}: expected a non-negative finite weight, got {value!r}; pass e.g. {example}"
+        )
+    return v
+
+
+def _positive_int(name: str, value, example: str) -> int:
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 1
+    if not ok:
+        raise ModelError(
+            f"{name}: expected a positive integer number of samples, got {value!r}; "
+            f"pass e.g. {example}"
+        )
+    return int(value)
+
+
+def _state_weight(Qx) -> np.ndarray:
+    """Qx as a symmetric PSD 3x3 matrix (a scalar means Qx * I)."""
+    try:
+        q = np.asarray(Qx, dtype=float)
+    except (TypeError, ValueError):
+        q = np.full(1, np.nan)
+    if q.ndim == 0:
+        q = float(q) * np.eye(3)
+    if q.shape != (3, 3) or not np.all(np.isfinite(q)):
+        raise ModelError(
+            f"Qx: expected a non-negative scalar or a symmetric 3x3 matrix weighting the "
+            f"incremental state (dx, dxd, dxdd), got {Qx!r}; pass e.g. 0.0"
+        )
+    if not np.allclose(q, q.T) or np.linalg.eigvalsh(0.5 * (q + q.T)).min() < -1e-12:
+        raise ModelError(
+            f"Qx: expected a symmetric positive semi-definite matrix, got {Qx!r}; "
+            f"pass e.g. 0.0 or numpy.diag([0, 0, 0])"
+        )
+    return 0.5 * (q + q.T)
+
+
+def _check_samples(name: str, value, ncols: int, T: float, *, rows: int | None = None,
+                   shape_hint: str | None = None, t0: float = 0.0,
+                   relative: bool = False) -> np.ndarray:
+    """A finite float array (K, ncols) (or (rows, ncols)); errors name sample index and time.
+
+    Row k is at time ``t0 + k T``; with ``relative`` the time is said to be after now.
+    """
+    hint = shape_hint or f"(K, {ncols})"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(
+            f"{name}: expected a numeric array of shape {hint}, got {type(value).__name__}; "
+            f"pass a float array with one row per sample"
+        ) from None
+    if arr.ndim != 2 or arr.shape[1] != ncols or arr.shape[0] < 1 or (
+        rows is not None and arr.shape[0] != rows
+    ):
+        raise DataError(
+            f"{name}: expected shape {hint}, got {arr.shape}; pass one row per sample "
+            f"(columns x, y in m)"
+        )
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        k = int(np.argwhere(bad)[0][0])
+        when = f"{t0 + k * T:.3f} s after now" if relative else f"t = {t0 + k * T:.3f} s"
+        raise DataError(
+            f"{name}: non-finite value (NaN or inf) at sample {k} ({when}); clean or "
+            f"interpolate the reference before calling"
+        )
+    return arr
+
+
+def _check_state(name: str, value, *, rows: int = 3, t: float = 0.0) -> np.ndarray:
+    hint = "(3, 2): rows position, velocity, acceleration; columns x, y" if rows == 3 else \
+        f"({rows}, 2)"
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(
+            f"{name}: expected a numeric COM state of shape {hint}, got "
+            f"{type(value).__name__}; pass a float array"
+        ) from None
+    if arr.shape != (rows, 2):
+        raise DataError(f"{name}: expected a COM state of shape {hint}, got {arr.shape}; "
+                        f"pass e.g. numpy.zeros(({rows}, 2))")
+    if not np.all(np.isfinite(arr)):
+        raise DataError(f"{name}: non-finite value (NaN or inf) in the COM state at t = "
+                        f"{t:.3f} s; pass a finite state")
+    return arr
+
+
+# --------------------------------------------------------------------------------------------
+# Model and gains
+# --------------------------------------------------------------------------------------------
+def cart_table_model(zc: float, T: float, g: float = 9.81):
+    """Discrete cart-table model (eq. 2.71-2.72, slips corrected) for one axis.
+
+    State ``(x, xd, xdd)`` (m, m/s, m/s^2), input the COM jerk (m/s^3) held over ``T`` s.
+    Returns ``(A (3, 3), B (3,), C (3,))`` with ``x_{k+1} = A x_k + B u_k`` and ZMP
+    ``p_k = C x_k``, ``C = (1, 0, -zc/g)`` (eq. 2.64; eq. 2.69 prints ``+zc/g``, a slip).
+    Raises ``ModelError`` for a nonpositive ``zc``, ``T`` or ``g``.
+    """
+    zc = _positive("zc (COM height)", zc, "m", "0.30")
+    T = _positive("T (sample period)", T, "s", "0.005")
+    g = _positive("g (gravity)", g, "m/s^2", "9.81")
+    A = np.array([[1.0, T, T * T / 2.0], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+    B = np.array([T ** 3 / 6.0, T * T / 2.0, T])
+    C = np.array([1.0, 0.0, -zc / g])
+    return A, B, C
+
+
+def preview_gains(zc: float, T: float, N: int, Qe: float = 1.0, R: float = 1e-6, Qx=0.0,
+                  g: float = 9.81):
+    """Preview-servo gains of the cart-table model (Katayama 1985, Kajita 2003; eq. 2.74-2.75).
+
+    Returns ``(Gi, Gx (3,), Gp (N,))`` for the control law
+    ``u_k = -Gi sum_{i<=k} e_i - Gx x_k - sum_{j=1..N} Gp[j-1] p_ref(k+j)`` with
+    ``e_i = C x_i - p_ref(i)``. ``Qe`` weights the ZMP error, ``R`` the jerk increment and
+    ``Qx`` (a scalar or 3x3) the state increment. Kajita's check: zc = 0.814 m, T = 5 ms,
+    R = 1e-6 gives ``Gi = 618.70``, ``Gx = (72719.4, 21549.6, 177.01)`` (all positive in this
+    convention) and ``Gp[0] = -Gi``. Raises ``ModelError`` for bad parameters.
+    """
+    A, B, C = cart_table_model(zc, T, g)
+    N = _positive_int("N (preview samples)", N, "320 (1.6 s at T = 5 ms)")
+    Qe = _positive("Qe (ZMP error weight)", Qe, "1/m^2", "1.0")
+    R = _positive("R (jerk weight)", R, "s^6/m^2", "1e-6")
+    Qx = _state_weight(Qx)
+    At = np.zeros((4, 4))
+    At[0, 0] = 1.0
+    At[0, 1:] = C @ A
+    At[1:, 1:] = A
+    Bt = np.concatenate(([C @ B], B))[:, None]
+    Qt = np.zeros((4, 4))
+    Qt[0, 0] = Qe
+    Qt[1:, 1:] = Qx
+    try:
+        P = scipy.linalg.solve_discrete_are(At, Bt, Qt, np.array([[R]]))
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ModelError(
+            f"preview_gains: the Riccati equation has no stabilising solution for zc = {zc} m, "
+            f"T = {T} s, Qe = {Qe}, R = {R} ({exc}); use a larger R or a smaller T"
+        ) from None
+    denom = float(R + Bt[:, 0] @ P @ Bt[:, 0])
+    K = (Bt[:, 0] @ P @ At) / denom
+    Ac = At - Bt @ K[None, :]
+    Gp = np.empty(N)
+    v = P[:, 0].copy()                      # (Ac')^(j-1) P I, I = (1, 0, 0, 0)
+    for j in range(N):
+        Gp[j] = -(Bt[:, 0] @ v) / denom
+        v = Ac.T @ v
+    return float(K[0]), K[1:].copy(), Gp
+
+
+# --------------------------------------------------------------------------------------------
+# Results
+# --------------------------------------------------------------------------------------------
+@dataclass
+class PreviewResult:
+    """A COM trajectory sampled every ``T``: each field is ``(K, 2)`` (columns x, y), SI units.
+
+    ``com`` (m), ``com_vel`` (m/s), ``com_acc`` (m/s^2), ``zmp`` the model ZMP
+    ``com - zc/g com_acc`` (m), ``jerk`` the COM jerk applied from sample k to k+1 (m/s^3).
+    """
+
+    com: np.ndarray
+    com_vel: np.ndarray
+    com_acc: np.ndarray
+    zmp: np.ndarray
+    jerk: np.ndarray
+
+
+# --------------------------------------------------------------------------------------------
+# The stepping controller
+# --------------------------------------------------------------------------------------------
+class PreviewController:
+    """The preview servo, one sample at a time, both axes at once (what a LeafSystem wraps).
+
+    ``step(x, e_sum, zmp_ref_window)`` takes
+
+    - ``x``: the COM state at sample k, shape ``(3, 2)``: rows position (m), velocity (m/s),
+      acceleration (m/s^2); columns x, y;
+    - ``e_sum``: the sum of the ZMP errors of the samples *before* k, shape ``(2,)`` (m);
+      zero at the start;
+    - ``zmp_ref_window``: ``p_ref(k), p_ref(k+1), ..., p_ref(k+N)``, shape ``(N+1, 2)`` (m):
+      the current reference followed by the ``N`` preview samples;
+
+    and returns ``(x_next (3, 2), e_sum_next (2,), jerk (2,))``: the state at k+1, the error
+    sum including sample k (feed it back at the next step) and the jerk applied over
+    [kT, (k+1)T]. ``zmp(x)`` gives the model ZMP ``C x``. Parameters as ``preview_gains``.
+    """
+
+    def __init__(self, zc: float, T: float, N: int, Qe: float = 1.0, R: float = 1e-6,
+                 Qx=0.0, g: float = 9.81):
+        self.A, self.B, self.C = cart_table_model(zc, T, g)
+        self.Gi, self.Gx, self.Gp = preview_gains(zc, T, N, Qe, R, Qx, g)
+        self.zc, self.T, self.N, self.g = float(zc), float(T), int(N), float(g)
+
+    def zmp(self, x) -> np.ndarray:
+        """Model ZMP ``C x`` (2,) of a COM state ``x`` (3, 2)."""
+        return self.C @ np.asarray(x, dtype=float)
+
+    def step(self, x, e_sum, zmp_ref_window):
+        """One servo step; see the class docstring. Raises ``DataError`` on bad shapes or NaN."""
+        x = _check_state("x (COM state)", x)
+        try:
+            e = np.asarray(e_sum, dtype=float)
+        except (TypeError, ValueError):
+            e = np.full(1, np.nan)
+        if e.shape != (2,) or not np.all(np.isfinite(e)):
+            raise DataError(
+                f"e_sum: expected the two finite ZMP error sums (x, y) in m, got {e_sum!r}; "
+                f"pass numpy.zeros(2) at the first step"
+            )
+        window = _check_samples("zmp_ref_window", zmp_ref_window, 2, self.T, rows=self.N + 1,
+                                shape_hint=f"({self.N + 1}, 2) = p_ref(k..k+N)", relative=True)
+        return self._step(x, e, window)
+
+    def _step(self, x, e_sum, window):
+        """The step math, unchecked (shared by ``step`` and ``preview_com``)."""
+        e_next = e_sum + (self.C @ x - window[0])
+        u = -self.Gi * e_next - self.Gx @ x - self.Gp @ window[1:]
+        x_next = self.A @ x + np.outer(self.B, u)
+        return x_next, e_next, u
+
+
+def _initial_state(x0, zmp0: np.ndarray) -> np.ndarray:
+    if x0 is None:
+        x = np.zeros((3, 2))
+        x[0] = zmp0
+        return x
+    return _check_state("x0 (initial COM state)", x0).copy()
+
+
+def _states_to_result(states: np.ndarray, jerk: np.ndarray, C: np.ndarray) -> PreviewResult:
+    """``states`` (K, 3, 2) -> PreviewResult."""
+    return PreviewResult(
+        com=states[:, 0, :].copy(),
+        com_vel=states[:, 1, :].copy(),
+        com_acc=states[:, 2, :].copy(),
+        zmp=C @ states,                     # the same product as PreviewController.zmp
+        jerk=jerk,
+    )
+
+
+def preview_com(zmp_ref, zc: float, T: float, N: int, *, Qe: float = 1.0, R: float = 1e-6,
+                Qx=0.0, g: float = 9.81, x0=None) -> PreviewResult:
+    """COM trajectory that tracks ``zmp_ref`` (K, 2) with the cart-table preview servo.
+
+    ``zmp_ref`` is sampled every ``T`` s from t = 0; beyond its last sample it is held at the
+    last value. ``x0`` is the initial COM state (3, 2) (rows position, velocity,
+    acceleration); by default the COM is at rest over ``zmp_ref[0]``. Returns a
+    ``PreviewResult`` with K samples (sample k is the state at t = kT; ``jerk[k]`` is the
+    jerk applied over [kT, (k+1)T]). Raises ``DataError`` for a bad reference or state and
+    ``ModelError`` for bad parameters.
+    """
+    ctrl = PreviewController(zc, T, N, Qe, R, Qx, g)
+    ref = _check_samples("zmp_ref", zmp_ref, 2, ctrl.T)
+    K = ref.shape[0]
+    padded = np.concatenate((ref, np.repeat(ref[-1:], ctrl.N, axis=0)))
+    x = _initial_state(x0, ref[0])
+    e_sum = np.zeros(2)
+    states = np.empty((K, 3, 2))
+    jerk = np.empty((K, 2))
+    for k in range(K):
+        states[k] = x
+        x, e_sum, jerk[k] = ctrl._step(x, e_sum, padded[k:k + ctrl.N + 1])
+    return _states_to_result(states, jerk, ctrl.C)
