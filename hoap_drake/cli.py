@@ -57,12 +57,11 @@ def _cmd_list(args) -> int:
 
 def _cmd_diagram(args) -> int:
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
-    from hoap_drake.scenarios.posture import BuildPostureDiagram
-    from hoap_drake.scenarios.runner import make_meshcat
+    from hoap_drake.scenarios.runner import BuildScenarioDiagram, make_meshcat
 
     name, path = resolve_scenario(args.scenario)
     scenario = load_scenario(path)
-    diagram, _ = BuildPostureDiagram(scenario, make_meshcat())
+    diagram, _ = BuildScenarioDiagram(scenario, make_meshcat())
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     dot = out_dir / f"{name}.dot"

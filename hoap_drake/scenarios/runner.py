@@ -30,6 +30,15 @@ from hoap_drake.robot.hoap3 import BASE_BODY, TRUNK_BODY, actuated_joints
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.config import Scenario
 from hoap_drake.scenarios.posture import BuildPostureDiagram, initial_base_pose
+from hoap_drake.scenarios.walk import BuildWalkDiagram
+from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
+
+
+def BuildScenarioDiagram(scenario: Scenario, meshcat: Meshcat | None = None):
+    """The scenario's diagram and handles: a walk if it has a `walk` section, else a posture."""
+    if scenario.walk is not None:
+        return BuildWalkDiagram(scenario, meshcat)
+    return BuildPostureDiagram(scenario, meshcat)
 
 log = logging.getLogger(__name__)
 
@@ -82,15 +91,22 @@ class FallMonitor:
 
 
 def set_initial_state(scenario: Scenario, handles, plant_context, rng: np.random.Generator) -> None:
-    """The initial posture (with the seeded joint noise) standing on the floor, at rest."""
+    """The initial posture (with the seeded joint noise) standing on the floor, at rest.
+
+    A scenario that sets its own initial positions (a walk: its IK at t = 0) keeps its base
+    pose; the joint noise still applies.
+    """
     plant, model = handles.plant, handles.model
+    if handles.initial_positions is not None:
+        plant.SetPositions(plant_context, model, handles.initial_positions)
     q = handles.q_desired.copy()
     if scenario.robot.initial_joint_noise > 0:
         q = q + rng.normal(0.0, scenario.robot.initial_joint_noise, size=q.shape)
     for joint, angle in zip(actuated_joints(plant, model), q):
         joint.set_angle(plant_context, float(angle))
-    base = plant.GetBodyByName(BASE_BODY, model)
-    plant.SetFreeBodyPose(plant_context, base, initial_base_pose(scenario, plant, model))
+    if handles.initial_positions is None:
+        base = plant.GetBodyByName(BASE_BODY, model)
+        plant.SetFreeBodyPose(plant_context, base, initial_base_pose(scenario, plant, model))
 
 
 def simulate(scenario: Scenario, *, meshcat: Meshcat | None = None, quiet: bool = True):
@@ -98,7 +114,7 @@ def simulate(scenario: Scenario, *, meshcat: Meshcat | None = None, quiet: bool 
 
     With a `meshcat`, the run is recorded into it (`meshcat.StaticHtml()` afterwards).
     """
-    diagram, handles = BuildPostureDiagram(scenario, meshcat)
+    diagram, handles = BuildScenarioDiagram(scenario, meshcat)
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     root = simulator.get_mutable_context()
@@ -144,17 +160,24 @@ def run_scenario(scenario: Scenario, name: str, out_dir: Path, *, quiet: bool = 
     sim_time = root.get_time()
     logs = metrics_module.collect_logs(handles, root)
     metrics = metrics_module.posture_metrics(handles, logs)
+    failure = monitor.failure
+    if handles.walk is not None:
+        metrics.update(walk_metrics(handles, logs))
+        if failure is None:
+            failure = walk_failure(metrics)
     summary = {
         "scenario": name,
         "seed": scenario.random_seed,
         "sim_time_s": sim_time,
         "wall_time_s": wall,
         "realtime_factor": sim_time / wall if wall > 0 else math.inf,
-        "success": monitor.failure is None,
-        "failure": monitor.failure,
+        "success": failure is None,
+        "failure": failure,
         "metrics": metrics,
     }
     plots = metrics_module.posture_plots(handles, logs, out_dir / "plots")
+    if handles.walk is not None:
+        plots += walk_plots(handles, logs, out_dir / "plots")
     summary["plots"] = [str(p.relative_to(out_dir)) for p in plots]
     write_npz_atomic(out_dir / "logs.npz", **logs)
     if meshcat is not None:

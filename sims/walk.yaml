@@ -1,0 +1,49 @@
+# HOAP-3 walks 12 steps forward (thesis 2.3.3-2.3.4, fig. 2.10): footsteps -> ZMP reference ->
+# cart-table preview control -> whole-body IK + inverse-dynamics feed-forward -> in-plant PD, in
+# the contact simulation.
+description: "HOAP-3 walks 12 steps forward: ZMP preview control, whole-body IK, inverse-dynamics feed-forward"
+random_seed: 0
+simulation_duration: 12.0
+plant_config:
+  time_step: 0.001
+  discrete_contact_approximation: sap
+  contact_model: hydroelastic_with_fallback
+directives:
+- add_model:
+    name: hoap3
+    file: package://hoap_drake/hoap3.urdf
+- add_model:
+    name: floor
+    file: package://hoap_drake/floor.sdf
+- add_weld:
+    parent: world
+    child: floor::floor
+visualization:
+  publish_period: 0.03125
+  publish_contacts: true
+log_period: 0.01
+robot:
+  model_instance: hoap3
+  initial_posture: standing
+  initial_joint_noise: 0.0
+walk:
+  n_steps: 12
+  first_swing: R
+  gait:
+    step_length: 0.04
+    step_width: 0.078
+    step_time: 0.8
+    double_support_fraction: 0.2
+    swing_height: 0.02
+    initial_hold: 1.0
+    final_hold: 1.0
+  planner:
+    method: preview
+    # 0: the model's COM height in the walking (standing) posture, 0.299 m. The thesis used
+    # 0.32 m, above this model's COM with straight legs (0.318 m).
+    zc: 0.0
+    T: 0.005
+    preview_samples: 300
+    Qe: 1.0
+    R: 1.0e-5
+  feedforward: true
