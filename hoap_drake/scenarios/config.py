@@ -181,6 +181,16 @@ def validate_scenario(s: Scenario, where: str) -> None:
                           f"(robot.model_instance); the directives add {names}")
     if s.walk is not None:
         _validate_walk(s.walk, where)
+        from hoap_drake.scenarios.walk import walk_plan  # the walk module imports this one
+
+        try:
+            plan = walk_plan(s)
+        except HoapDrakeError as e:
+            raise ConfigError(f"{where}: walk: {e}") from e
+        if s.simulation_duration < plan.duration:
+            raise ConfigError(
+                f"{where}: simulation_duration {s.simulation_duration} s is shorter than the "
+                f"walk's plan ({plan.duration:.2f} s for {plan.n_steps} steps); give at least that")
     base = posture(s.robot.initial_posture)
     last = -math.inf
     for k, frame in enumerate(s.motion):

@@ -41,6 +41,7 @@ class WalkHandles:
     plan: FootstepPlan
     zc: float
     T: float
+    config: object  # the PlannerConfig
     t_ref: np.ndarray
     zmp_ref: np.ndarray
     planner: object
@@ -112,5 +113,5 @@ def BuildWalkDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Scenari
     handles = ScenarioHandles(
         plant, scene_graph, model, np.array([j.get_angle(context) for j in joints]),
         [j.name() for j in joints], None, loggers, initial_positions=q0,
-        walk=WalkHandles(plan, zc, cfg.T, t_ref, zmp_ref, planner, controller))
+        walk=WalkHandles(plan, zc, cfg.T, cfg, t_ref, zmp_ref, planner, controller))
     return diagram, handles

@@ -13,7 +13,11 @@ Metrics (SI), besides the posture metrics:
   simulated COM;
 - ``zmp_model_max_error_m``: the cart-table model ZMP against the ZMP reference;
 - ``feedforward_peak_torque_ratio``: per joint, the largest inverse-dynamics torque of the plan
-  over the manual's peak (the thesis' check of fig. 2.13 / 2.14), with its maximum and joint.
+  over the manual's peak (the thesis' check of fig. 2.13 / 2.14), with its maximum and joint;
+- ``zmp_planner_comparison``: on the walk's own ZMP reference, our preview COM against Drake's
+  `ZmpPlanner` (an independent closed-form LQR with acceleration input, at the same R): the
+  largest COM difference, each method's largest model-ZMP tracking error, and their peak COM
+  accelerations and jerks (`planner_comparison`).
 """
 
 from __future__ import annotations
@@ -31,7 +35,9 @@ from hoap_drake.io import save_figure_atomic  # noqa: E402
 from hoap_drake.robot.hoap3 import BASE_BODY, SOLE_FRAMES  # noqa: E402
 from hoap_drake.robot.joints import joint  # noqa: E402
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass  # noqa: E402
+from hoap_drake.walking.drake_reference import drake_zmp_planner_com  # noqa: E402
 from hoap_drake.walking.footsteps import phase_support_polygon  # noqa: E402
+from hoap_drake.walking.preview import preview_com  # noqa: E402
 
 STEP_POSITION_TOLERANCE = 0.010
 STEP_YAW_TOLERANCE = 0.05
@@ -60,6 +66,25 @@ def _kinematics(handles, logs):
         base_yaw[k] = _yaw(plant.EvalBodyPoseInWorld(context, base).rotation().matrix())
         com[k] = plant.CalcCenterOfMassPositionInWorld(context, [model])
     return soles, np.unwrap(base_yaw), com
+
+
+def planner_comparison(t_ref, zmp_ref, zc: float, config) -> dict:
+    """Our preview COM against Drake's ZmpPlanner on one ZMP reference (same zc and R)."""
+    ours = preview_com(zmp_ref, zc, config.T, config.preview_samples, Qe=config.Qe, R=config.R)
+    drake = drake_zmp_planner_com(t_ref, zmp_ref, zc, Qy=config.Qe, R=config.R)
+
+    def peak(a):
+        return float(np.max(np.abs(a)))
+
+    return {
+        "com_max_diff_m": float(np.max(np.hypot(*(ours.com - drake.com).T))),
+        "preview_zmp_max_error_m": float(np.max(np.hypot(*(ours.zmp - zmp_ref).T))),
+        "drake_zmp_max_error_m": float(np.max(np.hypot(*(drake.zmp - zmp_ref).T))),
+        "preview_peak_com_acc_m_s2": peak(ours.com_acc),
+        "drake_peak_com_acc_m_s2": peak(drake.com_acc),
+        "preview_peak_jerk_m_s3": peak(ours.jerk),
+        "drake_peak_jerk_m_s3": peak(drake.jerk),
+    }
 
 
 def walk_metrics(handles, logs: dict) -> dict:
@@ -129,6 +154,7 @@ def walk_metrics(handles, logs: dict) -> dict:
         "feedforward_peak_torque_ratio": ff,
         "feedforward_peak_torque_ratio_max": ff[worst],
         "feedforward_peak_torque_ratio_max_joint": worst,
+        "zmp_planner_comparison": planner_comparison(w.t_ref, w.zmp_ref, w.zc, w.config),
     }
 
 

@@ -104,6 +104,10 @@ class WalkingController(LeafSystem):
         self._i_v = slice(1 + 2 * NQ, 1 + 2 * NQ + NV)
         self._i_a = slice(1 + 2 * NQ + NV, 1 + 2 * NQ + 2 * NV)
         self._i_tau = slice(1 + 2 * NQ + 2 * NV, 1 + 2 * NQ + 2 * NV + NJ)
+        # Indices into the state of the joints' q_k, v_k, a_k (what desired_state reads).
+        self._i_desired_q = self._i_qprev.start + self._q_joint
+        self._i_desired_v = self._i_v.start + self._v_joint
+        self._i_desired_a = self._i_a.start + self._v_joint
         q0 = self.positions_at(0, self._zmp_ref[0])
         x0 = np.zeros(1 + 2 * NQ + 2 * NV + NJ)
         x0[self._i_qprev] = q0
@@ -130,7 +134,7 @@ class WalkingController(LeafSystem):
         """The IK positions (35,) for sample k with the COM at (com_xy, zc)."""
         k = int(np.clip(k, 0, self._K - 1))
         fr, fl = self._feet["R"], self._feet["L"]
-        X_WP, qj = self._ik.solve(np.r_[com_xy, self._zc], sole_pose(fr.p[k], fr.yaw[k]),
+        X_WP, qj = self._ik.solve((com_xy[0], com_xy[1], self._zc), sole_pose(fr.p[k], fr.yaw[k]),
                                   sole_pose(fl.p[k], fl.yaw[k]),
                                   where=f"t = {k * self._T:.3f} s")
         return self._ik.full_positions(X_WP, qj)
@@ -174,12 +178,13 @@ class WalkingController(LeafSystem):
     # The state after the update at t_k holds q_{k+1} as "current" for the next update; the
     # desired state at t in [t_k, t_{k+1}) is the expansion about q_k = the state's q_prev.
     def _calc_desired_state(self, context, output: BasicVector):
+        # Evaluated at every plant step: plain indexing only (np.r_ costs ~20 us a call).
         x = context.get_discrete_state(0).get_value()
-        dt = context.get_time() - x[self._i_t]
-        q = x[self._i_qprev][self._q_joint]
-        v = x[self._i_v][self._v_joint]
-        a = x[self._i_a][self._v_joint]
-        output.SetFromVector(np.r_[q + v * dt + 0.5 * a * dt * dt, v + a * dt])
+        dt = context.get_time() - x[0]
+        q, v, a = x[self._i_desired_q], x[self._i_desired_v], x[self._i_desired_a]
+        out = output.get_mutable_value()
+        out[:NJ] = q + (v + 0.5 * a * dt) * dt
+        out[NJ:] = v + a * dt
 
     def _calc_feedforward(self, context, output: BasicVector):
         output.SetFromVector(context.get_discrete_state(0).get_value()[self._i_tau])

@@ -158,7 +158,7 @@ class ZmpPreviewPlanner(LeafSystem):
         x1 = z[8:14].reshape(3, 2)
         x2, e2, u1, held = self._advance(k + 1, x1, z[14:16], z[16:18])
         discrete_state.get_mutable_vector(0).SetFromVector(
-            np.r_[x1.ravel(), u1, x2.ravel(), e2, held, k + 1])
+            np.concatenate([x1.ravel(), u1, x2.ravel(), e2, held, [k + 1]]))
         return EventStatus.Succeeded()
 
     def _calc_com(self, context, output: BasicVector):

@@ -113,3 +113,24 @@ def test_cli_list_and_model_check(capsys):
     assert cli.main(["list"]) == 0
     assert "standing" in capsys.readouterr().out
     assert cli.main(["model", "--check"]) == 0
+
+
+WALK = shipped_scenarios()["walk"].read_text()
+
+
+def test_walk_step_beyond_reach(tmp_path):
+    path = _write(tmp_path, WALK.replace("    step_length: 0.04", "    step_length: 0.30"))
+    with pytest.raises(ConfigError, match="step_length = 0.3: must be nonzero and within"):
+        load_scenario(path)
+
+
+def test_walk_shorter_than_its_plan(tmp_path):
+    path = _write(tmp_path, WALK.replace("simulation_duration: 12.0", "simulation_duration: 5.0"))
+    with pytest.raises(ConfigError, match=r"shorter than the walk's plan \(11.76 s for 12 steps\)"):
+        load_scenario(path)
+
+
+def test_walk_unknown_planner_method(tmp_path):
+    path = _write(tmp_path, WALK.replace("    method: preview", "    method: kajita"))
+    with pytest.raises(ConfigError, match="walk.planner.method 'kajita' must be"):
+        load_scenario(path)
