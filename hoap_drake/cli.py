@@ -23,35 +23,52 @@ from pathlib import Path
 from hoap_drake.errors import ConfigError, HoapDrakeError
 
 #: The main job: the richest scenario that works today.
-MAIN_SCENARIO = "standing"
+MAIN_SCENARIO = "walk"
 
 
 def _cmd_run(args) -> int:
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+    from hoap_drake.scenarios.kinds import ROBOT, kind_module, scenario_kind
     from hoap_drake.scenarios.runner import run_scenario
 
     name, path = resolve_scenario(args.scenario)
-    scenario = load_scenario(path)
-    if args.seed is not None:
-        scenario.random_seed = args.seed
-    if args.duration is not None:
-        if not args.duration > 0:
-            raise ConfigError(f"--duration must be positive, got {args.duration}")
-        scenario.simulation_duration = args.duration
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration must be positive, got {args.duration}")
     out = Path(args.out) if args.out else Path("out") / name
-    summary = run_scenario(scenario, name, out, quiet=args.quiet,
-                           record=False if args.no_record else None)
+    record = False if args.no_record else None
+    kind = scenario_kind(path)
+    if kind == ROBOT:
+        scenario = load_scenario(path)
+        if args.seed is not None:
+            scenario.random_seed = args.seed
+        if args.duration is not None:
+            scenario.simulation_duration = args.duration
+        summary = run_scenario(scenario, name, out, quiet=args.quiet, record=record)
+    else:
+        module = kind_module(kind)
+        summary = module.run(module.load(path), name, out, seed=args.seed,
+                             duration=args.duration, quiet=args.quiet, record=record)
     status = "succeeded" if summary["success"] else f"FAILED: {summary['failure']}"
-    print(f"{name}: {status}; {summary['sim_time_s']:.2f} s simulated at "
-          f"{summary['realtime_factor']:.2f}x real time; outputs in {out}/")
+    timing = ""
+    if "sim_time_s" in summary and "realtime_factor" in summary:
+        timing = (f"; {summary['sim_time_s']:.2f} s simulated at "
+                  f"{summary['realtime_factor']:.2f}x real time")
+    print(f"{name}: {status}{timing}; outputs in {out}/")
     return 0 if summary["success"] else 1
 
 
 def _cmd_list(args) -> int:
     from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
+    from hoap_drake.scenarios.kinds import ROBOT, kind_module, scenario_kind
 
     for name, path in shipped_scenarios().items():
-        print(f"{name:12s} {load_scenario(path).description}")
+        kind = scenario_kind(path)
+        if kind == ROBOT:
+            description = load_scenario(path).description
+        else:
+            module = kind_module(kind)
+            description = module.describe(module.load(path))
+        print(f"{name:12s} {description}")
     return 0
 
 
