@@ -157,7 +157,7 @@ def run_benchmarks(repeats: int = 3, quiet: bool = True) -> dict:
         costs = _planner_costs(walk)
         for key in ("preview_plan_s", "drake_zmp_planner_s", "mpc_step_s"):
             raw[key].append(costs[key])
-        ik = bench_ik(200, drake_n=10, seed=k)
+        ik = bench_ik(200, drake_n=10, seed=0)  # the same targets each round
         raw["ik_leg_s"].append(ik["leg_ik_s"])
         raw["ik_whole_body_s"].append(ik["whole_body_s"])
         raw["ik_drake_s"].append(ik["drake_ik_s"])
