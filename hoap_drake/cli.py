@@ -63,11 +63,15 @@ def _cmd_list(args) -> int:
 
     for name, path in shipped_scenarios().items():
         kind = scenario_kind(path)
-        if kind == ROBOT:
-            description = load_scenario(path).description
-        else:
-            module = kind_module(kind)
-            description = module.describe(module.load(path))
+        try:
+            if kind == ROBOT:
+                description = load_scenario(path).description
+            else:
+                module = kind_module(kind)
+                description = module.describe(module.load(path))
+        except HoapDrakeError as e:
+            # Listing goes on; running it reports the same error.
+            description = f"(cannot run here: {e})"
         print(f"{name:12s} {description}")
     return 0
 

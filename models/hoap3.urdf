@@ -13,6 +13,17 @@
       <geometry><box size="0.07 0.12 0.05"/></geometry>
       <material><color rgba="0.65 0.65 0.68 1"/></material>
     </visual>
+    <collision name="WAIST_LINK_SEAT_collision">
+      <origin xyz="-0.035 0 -0.055" rpy="0 0 0"/>
+      <geometry><box size="0.07 0.1 0.01"/></geometry>
+      <drake:proximity_properties>
+        <drake:compliant_hydroelastic/>
+        <drake:hydroelastic_modulus value="1e+06"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
   </link>
   <link name="BODY_LINK">
     <inertial>

@@ -13,6 +13,46 @@
       <geometry><box size="0.07 0.12 0.05"/></geometry>
       <material><color rgba="0.65 0.65 0.68 1"/></material>
     </visual>
+    <collision name="WAIST_LINK_SEAT_corner0">
+      <origin xyz="-0.002 -0.048 -0.058" rpy="0 0 0"/>
+      <geometry><sphere radius="0.002"/></geometry>
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness value="100000"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
+    <collision name="WAIST_LINK_SEAT_corner1">
+      <origin xyz="-0.002 0.048 -0.058" rpy="0 0 0"/>
+      <geometry><sphere radius="0.002"/></geometry>
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness value="100000"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
+    <collision name="WAIST_LINK_SEAT_corner2">
+      <origin xyz="-0.068 -0.048 -0.058" rpy="0 0 0"/>
+      <geometry><sphere radius="0.002"/></geometry>
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness value="100000"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
+    <collision name="WAIST_LINK_SEAT_corner3">
+      <origin xyz="-0.068 0.048 -0.058" rpy="0 0 0"/>
+      <geometry><sphere radius="0.002"/></geometry>
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness value="100000"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
   </link>
   <link name="BODY_LINK">
     <inertial>
@@ -278,16 +318,6 @@
       <material><color rgba="0.95 0.8 0.1 1"/></material>
     </visual>
     <collision name="LLEG_SOLE_corner0">
-      <origin xyz="0.066 0.0395 -0.038" rpy="0 0 0"/>
-      <geometry><sphere radius="0.002"/></geometry>
-      <drake:proximity_properties>
-        <drake:point_contact_stiffness value="100000"/>
-        <drake:hunt_crossley_dissipation value="5"/>
-        <drake:mu_static value="1.0"/>
-        <drake:mu_dynamic value="1.0"/>
-      </drake:proximity_properties>
-    </collision>
-    <collision name="LLEG_SOLE_corner1">
       <origin xyz="0.066 -0.0295 -0.038" rpy="0 0 0"/>
       <geometry><sphere radius="0.002"/></geometry>
       <drake:proximity_properties>
@@ -297,8 +327,18 @@
         <drake:mu_dynamic value="1.0"/>
       </drake:proximity_properties>
     </collision>
+    <collision name="LLEG_SOLE_corner1">
+      <origin xyz="0.066 0.0395 -0.038" rpy="0 0 0"/>
+      <geometry><sphere radius="0.002"/></geometry>
+      <drake:proximity_properties>
+        <drake:point_contact_stiffness value="100000"/>
+        <drake:hunt_crossley_dissipation value="5"/>
+        <drake:mu_static value="1.0"/>
+        <drake:mu_dynamic value="1.0"/>
+      </drake:proximity_properties>
+    </collision>
     <collision name="LLEG_SOLE_corner2">
-      <origin xyz="-0.038 0.0395 -0.038" rpy="0 0 0"/>
+      <origin xyz="-0.038 -0.0295 -0.038" rpy="0 0 0"/>
       <geometry><sphere radius="0.002"/></geometry>
       <drake:proximity_properties>
         <drake:point_contact_stiffness value="100000"/>
@@ -308,7 +348,7 @@
       </drake:proximity_properties>
     </collision>
     <collision name="LLEG_SOLE_corner3">
-      <origin xyz="-0.038 -0.0295 -0.038" rpy="0 0 0"/>
+      <origin xyz="-0.038 0.0395 -0.038" rpy="0 0 0"/>
       <geometry><sphere radius="0.002"/></geometry>
       <drake:proximity_properties>
         <drake:point_contact_stiffness value="100000"/>

@@ -42,19 +42,29 @@ def sole_corners_F(side: str) -> np.ndarray:
 
 
 def contact_wrench_on_model(plant: MultibodyPlant, contact_results: ContactResults,
-                            model: ModelInstanceIndex, inspector) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Sums the contact forces that the rest of the world applies to `model`.
+                            model: ModelInstanceIndex, inspector,
+                            ground_model: ModelInstanceIndex | None = None):
+    """Sums the contact forces that the ground (or the rest of the world) applies to `model`.
+
+    Args:
+      ground_model: only contacts with this model's bodies (e.g. the floor) enter the wrench;
+        None: every other model's.
 
     Returns:
-      (f_W, M_W, per_body): the total force (3,) and its moment about the world origin (3,), and
-      a dict body index -> normal (z) force on that body.
+      (f_W, M_W, per_body, other_fz): the total force (3,) and its moment about the world origin
+      (3,), a dict body index -> normal (z) force on that body, and the vertical force of the
+      contacts left out (e.g. a chair's seat), N.
     """
     f = np.zeros(3)
     M = np.zeros(3)
     per_body: dict = {}
+    other_fz = 0.0
 
-    def add(body_index, force, point, torque=None):
-        nonlocal f, M
+    def add(body_index, other_index, force, point, torque=None):
+        nonlocal f, M, other_fz
+        if ground_model is not None and plant.get_body(other_index).model_instance() != ground_model:
+            other_fz += force[2]
+            return
         f = f + force
         # point x force, written out: np.cross costs ~20 us per call on 3-vectors.
         M = M + np.array([point[1] * force[2] - point[2] * force[1],
@@ -73,9 +83,9 @@ def contact_wrench_on_model(plant: MultibodyPlant, contact_results: ContactResul
         force = np.asarray(info.contact_force())  # on B, at the contact point
         point = np.asarray(info.contact_point())
         if in_model(b) and not in_model(a):
-            add(b, force, point)
+            add(b, a, force, point)
         elif in_model(a) and not in_model(b):
-            add(a, -force, point)
+            add(a, b, -force, point)
     for i in range(contact_results.num_hydroelastic_contacts()):
         info = contact_results.hydroelastic_contact_info(i)
         surface = info.contact_surface()
@@ -86,10 +96,10 @@ def contact_wrench_on_model(plant: MultibodyPlant, contact_results: ContactResul
         torque = np.asarray(F.rotational())
         point = np.asarray(surface.centroid())
         if in_model(body_m) and not in_model(body_n):
-            add(body_m, force, point, torque)
+            add(body_m, body_n, force, point, torque)
         elif in_model(body_n) and not in_model(body_m):
-            add(body_n, -force, point, -torque)
-    return f, M, per_body
+            add(body_n, body_m, -force, point, -torque)
+    return f, M, per_body, other_fz
 
 
 def center_of_pressure(f_W: np.ndarray, M_W: np.ndarray, floor_height: float = 0.0) -> np.ndarray:
@@ -146,6 +156,7 @@ class CenterOfPressure(LeafSystem):
         - normal_force
         - foot_normal_forces
         - support_margin
+        - other_normal_force
 
     Input ports:
       contact_results: the plant's ContactResults (abstract).
@@ -158,22 +169,30 @@ class CenterOfPressure(LeafSystem):
       support_margin (1, m): signed distance of the CoP to the edges of the support polygon
         (convex hull of the soles carrying more than `load_threshold` N), positive inside;
         NaN when no foot is loaded.
+      other_normal_force (1, N): the vertical force of the contacts that are not with the
+        ground model (e.g. a chair's seat under the pelvis); 0 without a ground model.
+
+    Args:
+      ground_model: the model instance whose contacts count as the floor (CoP, foot forces);
+        None: every contact of the robot with anything else.
     """
 
     def __init__(self, plant: MultibodyPlant, model: ModelInstanceIndex, scene_graph,
-                 *, floor_height: float = 0.0, load_threshold: float = 1.0):
+                 *, floor_height: float = 0.0, load_threshold: float = 1.0,
+                 ground_model: ModelInstanceIndex | None = None):
         super().__init__()
         self._plant = plant
         self._model = model
         self._inspector = scene_graph.model_inspector()
         self._floor_height = floor_height
         self._load_threshold = load_threshold
+        self._ground_model = ground_model
         self._feet = {side: plant.GetBodyByName(name, model).index()
                       for side, name in FOOT_BODIES.items()}
         self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
         self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         # One evaluation of the contact sums serves all four outputs.
-        model_value = AbstractValue.Make((np.zeros(2), 0.0, np.zeros(2), 0.0))
+        model_value = AbstractValue.Make((np.zeros(2), 0.0, np.zeros(2), 0.0, 0.0))
         self._wrench = self.DeclareCacheEntry(
             description="cop_and_forces",
             value_producer=ValueProducer(
@@ -193,18 +212,21 @@ class CenterOfPressure(LeafSystem):
         self.DeclareVectorOutputPort(
             "support_margin", 1, lambda c, o: o.SetFromVector([self._wrench.Eval(c)[3]]),
             prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "other_normal_force", 1, lambda c, o: o.SetFromVector([self._wrench.Eval(c)[4]]),
+            prerequisites_of_calc=ticket)
 
     def _calc(self, context):
         results = self.get_input_port(0).Eval(context)
         poses = self.get_input_port(1).Eval(context)
-        f, M, per_body = contact_wrench_on_model(self._plant, results, self._model,
-                                                 self._inspector)
+        f, M, per_body, other_fz = contact_wrench_on_model(
+            self._plant, results, self._model, self._inspector, self._ground_model)
         cop = center_of_pressure(f, M, self._floor_height)
         feet_fz = np.array([per_body.get(self._feet["R"], 0.0), per_body.get(self._feet["L"], 0.0)])
         loaded = {side: poses[int(self._feet[side])]
                   for side, fz in zip(("R", "L"), feet_fz) if fz > self._load_threshold}
         margin = polygon_margin(cop, support_polygon(loaded)) if loaded else float("nan")
-        return cop, float(f[2]), feet_fz, margin
+        return cop, float(f[2]), feet_fz, margin, float(other_fz)
 
 
 def AddCenterOfPressure(builder, plant: MultibodyPlant, model: ModelInstanceIndex, scene_graph,

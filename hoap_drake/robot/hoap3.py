@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
@@ -85,21 +85,37 @@ def AddFloor(plant: MultibodyPlant, *, parser: Parser | None = None) -> ModelIns
     return model
 
 
-def sagittal_posture(q1: float, q2: float, q3: float) -> dict[str, float]:
+def sagittal_posture(q1: float, q2: float, q3: float, *,
+                     waist: float | None = None) -> dict[str, float]:
     """Joint angles of both legs and the waist for the triple pendulum's absolute angles.
 
     The triple pendulum (thesis 2.2.3, fig. 2.3) has absolute link angles from the vertical:
     q1 the shank (ankle to knee), q2 the thigh (knee to hip), q3 the trunk (hip to chest),
-    positive leaning forward (x = l sin q). With the pelvis upright and the soles flat:
-    hip pitch = q2, knee = q1 - q2, ankle pitch = -q1, waist pitch = q3 (see the sign
-    conventions in `hoap_drake.robot.joints`). Radians.
+    positive leaning forward (x = l sin q). The soles stay flat, so (sign conventions in
+    `hoap_drake.robot.joints`) knee = q1 - q2 and ankle pitch = -q1. The trunk's lean q3 is
+    split between the pelvis pitch psi and the waist joint: waist = q3 - psi, hip pitch =
+    q2 - psi.
+
+    - ``waist=None`` (default): the waist bends by q3 and the pelvis stays upright, as far as
+      the waist's limits allow (waist = q3 clipped to [0, 89] deg); what the waist cannot take
+      pitches the pelvis (e.g. the end of the real stand-up recording leans the trunk 0.7 deg
+      back, which the waist cannot, so the pelvis tilts back 0.7 deg);
+    - ``waist=w``: the waist is held at w and the pelvis pitches with the trunk (psi = q3 - w),
+      as on the real HOAP-3, whose stand-up recording moves the hip pitch joints (encoder column
+      5 is the hip: q3 - q2 = c5 k) with the waist fixed.
+
+    `standing_base_pose` finds the pelvis pose that puts the soles flat on the floor. Radians.
     """
+    if waist is None:
+        spec = joint("BODY_JOINT1")
+        waist = min(max(q3, spec.lower), spec.upper)
+    psi = q3 - waist
     out = {}
     for side in ("R", "L"):
-        out[f"{side}LEG_JOINT3"] = q2
+        out[f"{side}LEG_JOINT3"] = q2 - psi
         out[f"{side}LEG_JOINT4"] = q1 - q2
         out[f"{side}LEG_JOINT5"] = -q1
-    out["BODY_JOINT1"] = q3
+    out["BODY_JOINT1"] = waist
     return out
 
 
@@ -124,7 +140,7 @@ def _standing() -> dict[str, float]:
 
 def _seated() -> dict[str, float]:
     # The start of the real stand-up recording (../shared/data/hoap3-standup): absolute
-    # sagittal angles 27.5, -53.3, 11.5 degrees.
+    # sagittal angles 27.5, -53.3, 11.5 degrees; the pelvis upright (it sits flat on the seat).
     d = math.radians
     return {**sagittal_posture(d(27.5), d(-53.3), d(11.5)), **_arms_down()}
 
@@ -197,9 +213,10 @@ def set_posture(plant: MultibodyPlant, context, model: ModelInstanceIndex,
 
 def standing_base_pose(plant: MultibodyPlant, context, model: ModelInstanceIndex,
                        angles: Mapping[str, float]) -> RigidTransform:
-    """The base pose X_WB that puts the right sole flat on z = 0, the soles centred on x = y = 0.
+    """The base pose X_WB that puts both soles flat on z = 0, their midpoint at x = y = 0.
 
-    The posture must keep the soles parallel to the pelvis (as `sagittal_posture` does);
+    The right sole is laid flat (its yaw kept) and the base follows; the posture must leave the
+    left sole parallel to the right one and on the same plane (as `sagittal_posture` does),
     otherwise ModelError.
     """
     set_posture(plant, context, model, angles)
@@ -207,9 +224,14 @@ def standing_base_pose(plant: MultibodyPlant, context, model: ModelInstanceIndex
     plant.SetFreeBodyPose(context, base, RigidTransform())
     X_BR = plant.GetFrameByName(SOLE_FRAMES["R"], model).CalcPoseInWorld(context)
     X_BL = plant.GetFrameByName(SOLE_FRAMES["L"], model).CalcPoseInWorld(context)
-    for X in (X_BR, X_BL):
-        if not np.allclose(X.rotation().matrix(), np.eye(3), atol=1e-9):
-            raise ModelError("standing_base_pose: the posture tilts a sole relative to the "
-                             "pelvis; use a posture with flat soles (e.g. sagittal_posture)")
-    p_mid = 0.5 * (X_BR.translation() + X_BL.translation())
-    return RigidTransform([-p_mid[0], -p_mid[1], -X_BR.translation()[2]])
+    R_BR = X_BR.rotation().matrix()
+    yaw = math.atan2(R_BR[1, 0], R_BR[0, 0])
+    X_WR = RigidTransform(RotationMatrix.MakeZRotation(yaw), [0.0, 0.0, 0.0])
+    X_WB = X_WR @ X_BR.inverse()
+    X_WL = X_WB @ X_BL
+    if (not np.allclose(X_WL.rotation().matrix(), X_WR.rotation().matrix(), atol=1e-9)
+            or abs(X_WL.translation()[2]) > 1e-9):
+        raise ModelError("standing_base_pose: the posture does not leave the soles parallel "
+                         "and on one plane; use a posture with flat soles (e.g. sagittal_posture)")
+    p_mid = 0.5 * X_WL.translation()  # the right sole is at the origin
+    return RigidTransform([-p_mid[0], -p_mid[1], 0.0]) @ X_WB

@@ -23,7 +23,8 @@ visual size and mass (an estimate).
 Feet: the 108 x 73 mm sole, heel 40 mm behind and toe 68 mm ahead of the ankle axis, outboard
 edge 41.5 mm and inboard edge 31.5 mm from it. Two contact variants are written: ``hoap3.urdf``
 with a compliant hydroelastic box per sole, and ``hoap3_point_feet.urdf`` with a sphere at each
-sole corner (point contact). Only the soles collide.
+sole corner (point contact). Only the soles and the pelvis' underside (to sit on a chair)
+collide.
 
 Colours: right side red, left side blue, centre grey; forward-facing parts (toes, chest plate,
 eyes) yellow, so left / right and front / back read at a glance in a recording.
@@ -122,16 +123,20 @@ def _sole_y_centre(side: str) -> float:
     return sign * (SOLE_OUTBOARD - SOLE_INBOARD) / 2
 
 
-def _foot_collisions(side: str, contact: str) -> str:
-    cx = (SOLE_TOE - SOLE_HEEL) / 2
-    cy = _sole_y_centre(side)
+def _contact_patch(name: str, x_range: tuple, y_range: tuple, z_bottom: float,
+                   contact: str) -> str:
+    """Collision geometry of a flat contact patch whose bottom face is the rectangle
+    x_range x y_range at height z_bottom of the link frame: a compliant hydroelastic box
+    (``hydroelastic``) or a sphere just inside each corner (``points``)."""
     mu_s, mu_d = SOLE_FRICTION
     if contact == "hydroelastic":
-        z = -ANKLE_TO_SOLE + SOLE_THICKNESS / 2
+        centre = ((x_range[0] + x_range[1]) / 2, (y_range[0] + y_range[1]) / 2,
+                  z_bottom + SOLE_THICKNESS / 2)
+        size = (x_range[1] - x_range[0], y_range[1] - y_range[0], SOLE_THICKNESS)
         return (
-            f'    <collision name="{side}LEG_SOLE_collision">\n'
-            f'      <origin xyz="{_fmt((cx, cy, z))}" rpy="0 0 0"/>\n'
-            f'      <geometry><box size="{_fmt((SOLE_LENGTH, SOLE_WIDTH, SOLE_THICKNESS))}"/></geometry>\n'
+            f'    <collision name="{name}_collision">\n'
+            f'      <origin xyz="{_fmt(centre)}" rpy="0 0 0"/>\n'
+            f'      <geometry><box size="{_fmt(size)}"/></geometry>\n'
             "      <drake:proximity_properties>\n"
             "        <drake:compliant_hydroelastic/>\n"
             f'        <drake:hydroelastic_modulus value="{SOLE_HYDROELASTIC_MODULUS:.6g}"/>\n'
@@ -142,17 +147,15 @@ def _foot_collisions(side: str, contact: str) -> str:
             "    </collision>\n"
         )
     if contact == "points":
-        sign = -1.0 if side == "R" else 1.0
-        ys = (sign * SOLE_OUTBOARD, -sign * SOLE_INBOARD)
-        xs = (SOLE_TOE, -SOLE_HEEL)
         out = []
-        for i, x in enumerate(xs):
-            for j, y in enumerate(ys):
-                # The sphere's lowest point lies on the sole plane, just inside the sole's outline.
-                c = (x - math.copysign(CORNER_RADIUS, x), y - math.copysign(CORNER_RADIUS, y),
-                     -ANKLE_TO_SOLE + CORNER_RADIUS)
+        for i, x in enumerate(x_range[::-1]):
+            for j, y in enumerate(y_range):
+                # The sphere's lowest point lies on the patch plane, just inside its outline.
+                inward_x = -CORNER_RADIUS if i == 0 else CORNER_RADIUS
+                inward_y = CORNER_RADIUS if j == 0 else -CORNER_RADIUS
+                c = (x + inward_x, y + inward_y, z_bottom + CORNER_RADIUS)
                 out.append(
-                    f'    <collision name="{side}LEG_SOLE_corner{2 * i + j}">\n'
+                    f'    <collision name="{name}_corner{2 * i + j}">\n'
                     f'      <origin xyz="{_fmt(c)}" rpy="0 0 0"/>\n'
                     f'      <geometry><sphere radius="{CORNER_RADIUS}"/></geometry>\n'
                     "      <drake:proximity_properties>\n"
@@ -164,7 +167,22 @@ def _foot_collisions(side: str, contact: str) -> str:
                     "    </collision>\n"
                 )
         return "".join(out)
-    raise ValueError(f"unknown foot contact {contact!r}")
+    raise ValueError(f"unknown contact model {contact!r}")
+
+
+def _foot_collisions(side: str, contact: str) -> str:
+    """The sole: 108 x 73 mm, heel 40 mm behind and toe 68 mm ahead of the ankle."""
+    outboard = -SOLE_OUTBOARD if side == "R" else SOLE_OUTBOARD
+    inboard = SOLE_INBOARD if side == "R" else -SOLE_INBOARD
+    return _contact_patch(f"{side}LEG_SOLE", (-SOLE_HEEL, SOLE_TOE),
+                          tuple(sorted((outboard, inboard))), -ANKLE_TO_SOLE, contact)
+
+
+#: The pelvis' seat patch (its bottom face), for sitting on a chair: the pelvis visual box's
+#: underside, 70 x 100 mm, 60 mm below the waist axis (5 mm below the hip axes).
+SEAT_PATCH_X = (-0.070, 0.0)
+SEAT_PATCH_Y = (-0.050, 0.050)
+SEAT_PATCH_Z = -0.060
 
 
 def _leg_links(side: str, contact: str) -> tuple[list, list]:
@@ -248,11 +266,13 @@ def _spec(name: str) -> JointSpec:
     return next(j for j in JOINTS if j.name == name)
 
 
-def _centre_links() -> tuple[list, list]:
+def _centre_links(contact: str) -> tuple[list, list]:
     links = [
         _Link("WAIST_LINK", 0.417, (-0.035, 0, -0.035), None,
               [_Visual("box", (0.07, 0.12, 0.05), (-0.035, 0, -0.035), rgba=_GREY)],
-              (0.07, 0.12, 0.05)),
+              (0.07, 0.12, 0.05),
+              collisions=_contact_patch("WAIST_LINK_SEAT", SEAT_PATCH_X, SEAT_PATCH_Y,
+                                        SEAT_PATCH_Z, contact)),
         _Link("BODY_LINK", 3.26, (-0.0495, 0.0009, 0.0842), (0.0122, 0.0176, 0.0157),
               [_Visual("box", (0.10, 0.17, 0.15), (-0.045, 0, 0.075), rgba=_GREY),
                _Visual("box", (0.006, 0.10, 0.08), (0.008, 0, 0.08), rgba=_YELLOW)]),
@@ -334,7 +354,7 @@ def _joint_xml(j: _Joint) -> str:
 
 def hoap3_urdf_text(contact: str = "hydroelastic") -> str:
     """Returns the HOAP-3 URDF with the given foot contact (``hydroelastic`` or ``points``)."""
-    links, joints = _centre_links()
+    links, joints = _centre_links(contact)
     for side in ("R", "L"):
         ll, jj = _leg_links(side, contact)
         links += ll

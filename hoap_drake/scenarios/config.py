@@ -96,6 +96,26 @@ class WalkConfig:
 
 
 @dataclasses.dataclass
+class StandupConfig:
+    """Standing up from a chair (thesis ch. 3): which 3-link trajectory HOAP-3 tracks.
+
+    Attributes:
+      trajectory: ``recording`` (the real HOAP-3's own stand-up, ../shared/data/hoap3-standup).
+      recording_dir: the recording's folder; empty: the shared one
+        (`hoap_drake.robot.recording.shared_standup_dir`).
+      start_hold: seconds seated before the motion starts.
+      end_hold: seconds standing after it ends.
+      cutoff_hz: the smoothing of the recorded angles (`smooth_derivatives`).
+    """
+
+    trajectory: str = "recording"
+    recording_dir: str = ""
+    start_hold: float = 1.0
+    end_hold: float = 3.0
+    cutoff_hz: float = 5.0
+
+
+@dataclasses.dataclass
 class Scenario:
     """One runnable simulation; see the module docstring and `sims/*.yaml`."""
 
@@ -114,7 +134,9 @@ class Scenario:
     fall: FallConfig = dataclasses.field(default_factory=FallConfig)
     log_period: float = 0.005
     record: bool = True
+    ground_model: str = "floor"
     walk: typing.Optional[WalkConfig] = None
+    standup: typing.Optional[StandupConfig] = None
 
 
 def load_scenario(path) -> Scenario:
@@ -176,9 +198,31 @@ def validate_scenario(s: Scenario, where: str) -> None:
             raise ConfigError(f"{where}: directives[{k}].add_model.file: "
                               f"{' '.join(str(e).split()).removeprefix('error: ')}") from e
     names = [d.add_model.name for d in s.directives if d.add_model is not None]
+    if s.ground_model and s.ground_model not in names:
+        raise ConfigError(f"{where}: ground_model {s.ground_model!r} is not added by a "
+                          f"directive (the directives add {names}); name the floor's model, or "
+                          "'' to count every contact")
     if s.robot.model_instance not in names:
         raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
                           f"(robot.model_instance); the directives add {names}")
+    if s.walk is not None and s.standup is not None:
+        raise ConfigError(f"{where}: a scenario is a walk or a stand-up, not both")
+    if s.standup is not None:
+        u = s.standup
+        if u.trajectory not in ("recording",):
+            raise ConfigError(f"{where}: standup.trajectory {u.trajectory!r} must be 'recording'")
+        if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
+            raise ConfigError(f"{where}: standup.start_hold and end_hold must be >= 0 s and "
+                              "cutoff_hz > 0")
+        from hoap_drake.scenarios.stand_up import standup_duration  # imports this module
+
+        try:
+            needed = standup_duration(s)
+        except HoapDrakeError as e:
+            raise ConfigError(f"{where}: standup: {e}") from e
+        if s.simulation_duration < needed - 1e-9:
+            raise ConfigError(f"{where}: simulation_duration {s.simulation_duration} s is shorter "
+                              f"than the stand-up with its holds ({needed:.2f} s)")
     if s.walk is not None:
         _validate_walk(s.walk, where)
         from hoap_drake.scenarios.walk import walk_plan  # the walk module imports this one

@@ -43,6 +43,8 @@ class ScenarioHandles:
       initial_positions: the robot's initial positions (35,) when the scenario sets them
         itself (a walk starts in its IK solution), else None (the posture on the floor).
       walk: the walk's plan and systems (`hoap_drake.scenarios.walk.WalkHandles`), or None.
+      standup: the stand-up's trajectory (`hoap_drake.scenarios.stand_up.StandupHandles`), or
+        None.
     """
 
     plant: MultibodyPlant
@@ -54,6 +56,7 @@ class ScenarioHandles:
     loggers: dict
     initial_positions: np.ndarray | None = None
     walk: object = None
+    standup: object = None
 
 
 def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> PiecewisePolynomial | None:
@@ -100,17 +103,21 @@ def AddRobotLoggers(builder: DiagramBuilder, scenario: Scenario, plant: Multibod
 
     Logs ``state`` (the plant's state), ``net_actuation`` (the robot's joint torques, PD
     included, N m), ``generalized_acceleration`` (the plant's, of the last step), ``cop_W``,
-    ``normal_force``, ``foot_normal_forces``, ``support_margin``, plus `extra_ports`
+    ``normal_force``, ``foot_normal_forces``, ``support_margin``, ``other_normal_force`` (see
+    `CenterOfPressure`; the ground is `scenario.ground_model`), plus `extra_ports`
     (name -> output port). Returns name -> VectorLogSink.
     """
-    cop = AddCenterOfPressure(builder, plant, model, scene_graph)
+    ground = (plant.GetModelInstanceByName(scenario.ground_model)
+              if scenario.ground_model else None)
+    cop = AddCenterOfPressure(builder, plant, model, scene_graph, ground_model=ground)
     period = scenario.log_period
     ports = {
         "state": plant.get_state_output_port(),
         "net_actuation": plant.get_net_actuation_output_port(model),
         "generalized_acceleration": plant.get_generalized_acceleration_output_port(),
         **{name: cop.GetOutputPort(name)
-           for name in ("cop_W", "normal_force", "foot_normal_forces", "support_margin")},
+           for name in ("cop_W", "normal_force", "foot_normal_forces", "support_margin",
+                        "other_normal_force")},
         **extra_ports,
     }
     loggers = {}

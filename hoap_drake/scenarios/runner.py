@@ -30,14 +30,18 @@ from hoap_drake.robot.hoap3 import BASE_BODY, TRUNK_BODY, actuated_joints
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.config import Scenario
 from hoap_drake.scenarios.posture import BuildPostureDiagram, initial_base_pose
+from hoap_drake.scenarios.stand_up import BuildStandupDiagram, standup_metrics, standup_plots
 from hoap_drake.scenarios.walk import BuildWalkDiagram
 from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
 
 
 def BuildScenarioDiagram(scenario: Scenario, meshcat: Meshcat | None = None):
-    """The scenario's diagram and handles: a walk if it has a `walk` section, else a posture."""
+    """The scenario's diagram and handles: a walk (`walk` section), a stand-up (`standup`
+    section) or a posture."""
     if scenario.walk is not None:
         return BuildWalkDiagram(scenario, meshcat)
+    if scenario.standup is not None:
+        return BuildStandupDiagram(scenario, meshcat)
     return BuildPostureDiagram(scenario, meshcat)
 
 log = logging.getLogger(__name__)
@@ -165,6 +169,13 @@ def run_scenario(scenario: Scenario, name: str, out_dir: Path, *, quiet: bool = 
         metrics.update(walk_metrics(handles, logs))
         if failure is None:
             failure = walk_failure(metrics)
+    if handles.standup is not None:
+        metrics.update(standup_metrics(handles, logs))
+        if failure is None and not metrics["stood_up"]:
+            failure = (f"did not stand up: torso at {metrics['final_torso_height_m']:.3f} m "
+                       f"(posture: {metrics['final_posture_torso_height_m']:.3f} m), tilted "
+                       f"{metrics['final_torso_tilt_deg']:.1f} deg, seat-off at "
+                       f"{metrics['seat_off_time_s']} s")
     summary = {
         "scenario": name,
         "seed": scenario.random_seed,
@@ -178,6 +189,8 @@ def run_scenario(scenario: Scenario, name: str, out_dir: Path, *, quiet: bool = 
     plots = metrics_module.posture_plots(handles, logs, out_dir / "plots")
     if handles.walk is not None:
         plots += walk_plots(handles, logs, out_dir / "plots")
+    if handles.standup is not None:
+        plots += standup_plots(handles, logs, out_dir / "plots")
     summary["plots"] = [str(p.relative_to(out_dir)) for p in plots]
     write_npz_atomic(out_dir / "logs.npz", **logs)
     if meshcat is not None:

@@ -4,7 +4,9 @@ import pytest
 
 from hoap_drake import cli
 from hoap_drake.errors import ConfigError
+from hoap_drake.robot.recording import shared_standup_dir
 from hoap_drake.scenarios.config import load_scenario, resolve_scenario, shipped_scenarios
+from hoap_drake.scenarios.kinds import ROBOT, kind_module, scenario_kind
 
 STANDING = shipped_scenarios()["standing"].read_text()
 
@@ -22,7 +24,15 @@ def _replace(old, new):
 
 @pytest.mark.parametrize("name", sorted(shipped_scenarios()))
 def test_every_shipped_scenario_loads(name):
-    scenario = load_scenario(shipped_scenarios()[name])
+    path = shipped_scenarios()[name]
+    kind = scenario_kind(path)
+    if kind != ROBOT:
+        module = kind_module(kind)
+        assert module.describe(module.load(path))
+        return
+    if name == "stand_up" and not (shared_standup_dir() / "levantate_sinRs.csv").is_file():
+        pytest.skip(f"the real stand-up recording is not in {shared_standup_dir()}")
+    scenario = load_scenario(path)
     assert scenario.description
 
 

@@ -1,0 +1,13 @@
+"""Fractional-order control of the reduced model (thesis chapter 5).
+
+- `fractional`: Grünwald-Letnikov operator, Oustaloup and least-squares approximations of
+  s^alpha, Tustin discretisation, Drake realisations;
+- `controllers`: MIMO PID and PI^lambda D^mu as discrete state-space Drake systems
+  (`FractionalPidController`);
+- `scheduling`: linearisations of the triple pendulum (Drake `Linearize`) over regions of a
+  stand-up, and the bumpless gain-scheduled controller;
+- `closed_loop`: vectorised numpy simulations of the loops (what the tuner evaluates);
+- `tuning`: Differential Evolution of the gains per region;
+- `experiment`: the `fractional` scenario kind (robustness to model mismatch, sweep, plots);
+- `full_robot`: the controller on HOAP-3's MultibodyPlant.
+"""

@@ -1,0 +1,2 @@
+"""Perception (thesis 6.2): the room camera, the point-cloud pipeline, the environment file and
+the PerceptionFrontEnd system."""

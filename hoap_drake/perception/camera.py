@@ -1,0 +1,213 @@
+"""The room's RGB-D camera: Drake's `RgbdSensor` (VTK, headless) and a depth-noise system after it.
+
+Thesis 6.2.1: an Asus Xtion-class sensor, 640 x 480 at 25-30 Hz, mounted high in the room and
+tilted down. Its depth error grows quadratically with range, "from a few millimetres at 0.5 m to
+about 4 cm at the maximum range" (Khoshelham and Elberink 2012, 5 m for the Kinect):
+
+    sigma(z) = a + b z^2,   with sigma(range_near) = sigma_near, sigma(range_far) = sigma_far,
+
+added as Gaussian noise to each pixel's depth z (the distance along the optical axis, which is
+what Drake's depth image holds and what a structured-light sensor measures). Pixels beyond
+``max_range`` become +inf (Drake's "too far"), pixels nearer than ``min_range`` become 0 (Drake's
+"too close"), and a seeded fraction ``dropout`` of the others becomes +inf (no return).
+
+Noise is drawn from ``numpy.random.default_rng([seed, frame])`` with ``frame = round(t * fps)``,
+so a frame's noise depends only on the seed and the frame's time, not on how often or in which
+order the diagram evaluates it.
+
+Frames: Drake's camera convention, C with +z along the optical axis, +x right, +y down in the
+image. ``camera_rotation_looking(direction, right)`` builds R_WC from where the camera looks.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import RenderEngineVtkParams
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.lcm import ApplyLcmBusConfig
+from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig, CameraInfo, ImageDepth32F
+
+from hoap_drake.errors import ConfigError, DataError
+
+
+@dataclasses.dataclass
+class DepthNoiseConfig:
+    """The depth error model of the module docstring (SI units).
+
+    Attributes:
+      sigma_near: standard deviation of the depth error at ``range_near``, m.
+      range_near: m.
+      sigma_far: standard deviation at ``range_far``, m.
+      range_far: m.
+      min_range: depths below this are invalid (0, Drake's "too close"), m.
+      max_range: depths beyond this are invalid (+inf, Drake's "too far"), m.
+      dropout: fraction of the remaining pixels made invalid (+inf) at random.
+      enabled: False passes the rendered depth through unchanged (ranges still applied).
+    """
+
+    sigma_near: float = 0.003
+    range_near: float = 0.5
+    sigma_far: float = 0.04
+    range_far: float = 5.0
+    min_range: float = 0.5
+    max_range: float = 5.0
+    dropout: float = 0.002
+    enabled: bool = True
+
+    def validate(self, where: str = "noise") -> "DepthNoiseConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        for name in ("sigma_near", "sigma_far", "range_near", "range_far", "min_range",
+                     "max_range", "dropout"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{where}.{name} must be a finite number >= 0, got {value!r}")
+        if not self.range_far > self.range_near:
+            raise ConfigError(f"{where}: range_far ({self.range_far}) must exceed range_near "
+                              f"({self.range_near})")
+        if self.sigma_far < self.sigma_near:
+            raise ConfigError(f"{where}: sigma_far ({self.sigma_far}) must be >= sigma_near "
+                              f"({self.sigma_near}): the error grows with range")
+        if not self.max_range > self.min_range:
+            raise ConfigError(f"{where}: max_range ({self.max_range}) must exceed min_range "
+                              f"({self.min_range})")
+        if not self.dropout < 1:
+            raise ConfigError(f"{where}.dropout must be < 1, got {self.dropout}")
+        return self
+
+    def coefficients(self) -> tuple[float, float]:
+        """(a, b) of sigma(z) = a + b z^2."""
+        b = (self.sigma_far - self.sigma_near) / (self.range_far ** 2 - self.range_near ** 2)
+        return self.sigma_near - b * self.range_near ** 2, b
+
+    def sigma(self, z):
+        """Standard deviation of the depth error at depth z, m."""
+        a, b = self.coefficients()
+        return a + b * np.asarray(z, dtype=float) ** 2
+
+
+def add_depth_noise(depth: np.ndarray, config: DepthNoiseConfig,
+                    rng: np.random.Generator) -> np.ndarray:
+    """The noisy copy of a depth image (H x W, m; inf / 0 / NaN invalid), float32."""
+    d = np.array(depth, dtype=np.float32, copy=True)
+    valid = np.isfinite(d) & (d > 0)
+    z = d[valid].astype(np.float64)
+    if config.enabled:
+        z = z + rng.standard_normal(z.shape) * config.sigma(z)
+    out = np.full(d.shape, np.inf, dtype=np.float32)
+    out[(d == 0)] = 0.0
+    vals = np.where(z < config.min_range, 0.0, np.where(z > config.max_range, np.inf, z))
+    if config.dropout > 0:
+        vals = np.where(rng.random(z.shape) < config.dropout, np.inf, vals)
+    out[valid] = vals
+    return out
+
+
+def camera_rotation_looking(direction, right=None) -> RotationMatrix:
+    """R_WC of a camera whose optical axis (+Cz) points along `direction` (World) and whose image
+    +x points along `right` (default: level, so the image is not rolled)."""
+    z = np.asarray(direction, dtype=float)
+    if z.shape != (3,) or not np.linalg.norm(z) > 0:
+        raise ConfigError(f"camera direction {direction!r} must be a nonzero 3-vector")
+    z = z / np.linalg.norm(z)
+    if right is None:
+        right = np.cross(z, [0.0, 0.0, 1.0])
+        if np.linalg.norm(right) < 1e-9:
+            right = np.array([0.0, -1.0, 0.0])
+    x = np.asarray(right, dtype=float)
+    x = x - z * (x @ z)
+    x = x / np.linalg.norm(x)
+    return RotationMatrix(np.column_stack([x, np.cross(z, x), z]))
+
+
+def camera_info(config: CameraConfig) -> CameraInfo:
+    """The depth camera's intrinsics from a CameraConfig."""
+    return config.MakeCameras()[1].core().intrinsics()
+
+
+def pixel_rays(info: CameraInfo) -> np.ndarray:
+    """(H, W, 3) rays in C with unit z: p_C = depth * ray."""
+    v, u = np.mgrid[0:info.height(), 0:info.width()]
+    return np.stack([(u - info.center_x()) / info.focal_x(),
+                     (v - info.center_y()) / info.focal_y(),
+                     np.ones(u.shape)], axis=-1)
+
+
+def depth_to_points(depth: np.ndarray, rays: np.ndarray, X_WC: RigidTransform) -> np.ndarray:
+    """The valid pixels of a depth image (H x W, m) as points in World, (N, 3).
+
+    `rays` is `pixel_rays(info)`; invalid pixels (0, inf, NaN) are dropped.
+    """
+    d = np.asarray(depth)
+    if d.ndim == 3:
+        d = d[:, :, 0]
+    if d.shape != rays.shape[:2]:
+        raise DataError(f"depth image is {d.shape[1]} x {d.shape[0]} pixels but the camera's "
+                        f"intrinsics are {rays.shape[1]} x {rays.shape[0]}")
+    valid = np.isfinite(d) & (d > 0)
+    p_C = rays[valid] * d[valid][:, None]
+    R = X_WC.rotation().matrix()
+    return p_C @ R.T + X_WC.translation()
+
+
+class DepthNoise(LeafSystem):
+    """Adds the range-dependent depth error of `DepthNoiseConfig` to a depth image.
+
+    .. pydrake_system::
+
+        name: DepthNoise
+        input_ports:
+        - depth_image
+        output_ports:
+        - depth_image
+
+    Input ``depth_image``: ImageDepth32F (m), e.g. RgbdSensor's ``depth_image_32f``.
+    Output ``depth_image``: ImageDepth32F (m), the noisy image; frame k = round(t * fps) is drawn
+    from ``default_rng([seed, k])``.
+    """
+
+    def __init__(self, config: DepthNoiseConfig, width: int, height: int, fps: float, seed: int):
+        super().__init__()
+        self._config = config.validate()
+        self._fps = float(fps)
+        self._seed = int(seed)
+        image = AbstractValue.Make(ImageDepth32F(width, height))
+        self._in = self.DeclareAbstractInputPort("depth_image", image)
+        self.DeclareAbstractOutputPort("depth_image", lambda: AbstractValue.Make(
+            ImageDepth32F(width, height)), self._calc)
+
+    def frame_index(self, t: float) -> int:
+        return int(round(t * self._fps))
+
+    def _calc(self, context, output):
+        clean = self._in.Eval(context)
+        rng = np.random.default_rng([self._seed, self.frame_index(context.get_time())])
+        noisy = add_depth_noise(np.asarray(clean.data)[:, :, 0], self._config, rng)
+        image = output.get_mutable_value()
+        image.mutable_data[:, :, 0] = noisy
+
+
+def AddRoomCamera(builder, config: CameraConfig, noise: DepthNoiseConfig, seed: int,
+                  plant=None, scene_graph=None):
+    """Adds the camera of `config` (a VTK renderer when none is named; no LCM traffic) and a
+    `DepthNoise` after its depth image; returns (RgbdSensor, DepthNoise).
+
+    The sensor is Drake's ``rgbd_sensor_{name}``; the noise system is ``{name}.depth_noise``.
+    """
+    if not config.depth:
+        raise ConfigError(f"camera {config.name!r}: depth must be true (the front end needs the "
+                          "depth image)")
+    if not config.renderer_class:
+        config.renderer_class = RenderEngineVtkParams()
+    buses = ApplyLcmBusConfig({config.lcm_bus: None}, builder)
+    try:
+        ApplyCameraConfig(config, builder, lcm_buses=buses, plant=plant, scene_graph=scene_graph)
+    except RuntimeError as e:
+        raise ConfigError(f"camera {config.name!r}: {' '.join(str(e).split())}") from e
+    sensor = builder.GetSubsystemByName(f"rgbd_sensor_{config.name}")
+    noisy = builder.AddSystem(DepthNoise(noise, config.width, config.height, config.fps, seed))
+    noisy.set_name(f"{config.name}.depth_noise")
+    builder.Connect(sensor.depth_image_32F_output_port(), noisy.get_input_port())
+    return sensor, noisy

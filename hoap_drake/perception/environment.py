@@ -1,0 +1,411 @@
+"""What the front end perceives: the floor plane and obstacle boxes, and the files that hold them.
+
+Thesis 6.2.4: the clusters become bounding boxes, "written with the plane to an environment
+file" (XML in the thesis) that the planner reads. Here:
+
+- `Environment`: ``floor`` (`Plane`, unit normal n and offset d with n . p + d = 0, eq. 6.4),
+  ``obstacles`` (`Obstacle`: an oriented box standing on the floor, ``center``, ``size`` and
+  ``rotation`` R_WB, plus its world-axis-aligned bounds ``aabb_min`` / ``aabb_max``) and
+  ``bounds`` (the room's interior, x_min, x_max, y_min, y_max in World, m), all in World, SI.
+- XML (`write_environment_xml`) and JSON (`write_environment_json`) files, read back by
+  `load_environment` (which raises `DataError` naming the file, the line and the field).
+- The obstacles as geometry Drake loads (`environment_sdf`, `AddPerceivedObstacles`), so that
+  planning and later simulation can use what was perceived rather than the ground truth.
+
+XML layout (version 1; angles in radians, lengths in m)::
+
+    <environment version="1" frame="world" units="m">
+      <floor a="..." b="..." c="..." d="..." inliers="N"/>
+      <bounds xmin="..." xmax="..." ymin="..." ymax="..."/>
+      <obstacle id="obstacle_0" points="N">
+        <pose xyz="x y z" rpy="roll pitch yaw"/>
+        <size xyz="sx sy sz"/>
+        <aabb min="x y z" max="x y z"/>
+      </obstacle>
+    </environment>
+"""
+
+import dataclasses
+import json
+import math
+import xml.parsers.expat
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+from hoap_drake.errors import DataError
+from hoap_drake.io import write_json_atomic, write_text_atomic
+
+FORMAT_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Plane:
+    """The plane n . p + d = 0 (|n| = 1); ``inliers`` is how many points supported it."""
+
+    normal: np.ndarray
+    offset: float
+    inliers: int = 0
+
+    def __post_init__(self):
+        n = np.asarray(self.normal, dtype=float).reshape(3)
+        norm = np.linalg.norm(n)
+        if not (np.all(np.isfinite(n)) and norm > 0 and math.isfinite(self.offset)):
+            raise DataError(f"plane normal {n} / offset {self.offset} must be finite and nonzero")
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "offset", float(self.offset) / norm)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """(A, B, C, D) of A x + B y + C z + D = 0 (eq. 6.4)."""
+        return np.r_[self.normal, self.offset]
+
+    def signed_distance(self, points) -> np.ndarray:
+        return np.asarray(points, dtype=float) @ self.normal + self.offset
+
+    def tilt(self) -> float:
+        """Angle between the normal and World +z, rad."""
+        return math.acos(min(1.0, abs(float(self.normal[2]))))
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """An oriented box on the floor: centre (3,), size (3,) along its axes, R_WB (3, 3)."""
+
+    id: str
+    center: np.ndarray
+    size: np.ndarray
+    rotation: np.ndarray
+    aabb_min: np.ndarray
+    aabb_max: np.ndarray
+    n_points: int = 0
+
+    def __post_init__(self):
+        for name, shape in (("center", (3,)), ("size", (3,)), ("rotation", (3, 3)),
+                            ("aabb_min", (3,)), ("aabb_max", (3,))):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise DataError(f"obstacle {self.id!r}: {name} must be finite with shape {shape}, "
+                                f"got {value.tolist()}")
+            object.__setattr__(self, name, value)
+        if np.any(self.size < 0):
+            raise DataError(f"obstacle {self.id!r}: size {self.size.tolist()} has a negative side")
+        R = self.rotation
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise DataError(f"obstacle {self.id!r}: rotation is not a proper rotation matrix")
+
+    @property
+    def yaw(self) -> float:
+        """Heading of the box's x axis about World z, rad."""
+        return math.atan2(self.rotation[1, 0], self.rotation[0, 0])
+
+    @property
+    def pose(self) -> RigidTransform:
+        return RigidTransform(RotationMatrix(self.rotation), self.center)
+
+    def footprint(self) -> np.ndarray:
+        """The box's footprint on the floor, 4 x 2 corners (World x-y, counter-clockwise)."""
+        hx, hy = self.size[0] / 2, self.size[1] / 2
+        local = np.array([[hx, hy, 0], [-hx, hy, 0], [-hx, -hy, 0], [hx, -hy, 0]])
+        return (local @ self.rotation.T + self.center)[:, :2]
+
+
+@dataclasses.dataclass(frozen=True)
+class Environment:
+    """The floor, the obstacles and the room's interior bounds (x_min, x_max, y_min, y_max)."""
+
+    floor: Plane
+    obstacles: tuple = ()
+    bounds: Optional[tuple] = None
+    frame: str = "world"
+
+    def __post_init__(self):
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        if self.bounds is not None:
+            b = tuple(float(v) for v in self.bounds)
+            if len(b) != 4 or not all(math.isfinite(v) for v in b) or not (b[0] < b[1] and b[2] < b[3]):
+                raise DataError(f"environment bounds {self.bounds} must be (x_min, x_max, y_min, "
+                                "y_max) with min < max")
+            object.__setattr__(self, "bounds", b)
+        ids = [o.id for o in self.obstacles]
+        if len(set(ids)) != len(ids):
+            raise DataError(f"environment obstacles have repeated ids: {ids}")
+
+    def obstacle(self, obstacle_id: str) -> Obstacle:
+        for o in self.obstacles:
+            if o.id == obstacle_id:
+                return o
+        raise KeyError(obstacle_id)
+
+
+# ----------------------------------------------------------------------------- files
+
+
+def _fmt(values) -> str:
+    return " ".join(f"{float(v):.6g}" for v in np.ravel(values))
+
+
+def _rpy(R) -> np.ndarray:
+    return RollPitchYaw(RotationMatrix(np.asarray(R))).vector()
+
+
+def environment_xml(env: Environment) -> str:
+    """The environment as the XML text of the module docstring."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<environment version="{FORMAT_VERSION}" frame="{env.frame}" units="m">']
+    a, b, c, d = env.floor.coefficients
+    lines.append(f'  <floor a="{a:.9g}" b="{b:.9g}" c="{c:.9g}" d="{d:.9g}" '
+                 f'inliers="{env.floor.inliers}"/>')
+    if env.bounds is not None:
+        x0, x1, y0, y1 = env.bounds
+        lines.append(f'  <bounds xmin="{x0:.6g}" xmax="{x1:.6g}" ymin="{y0:.6g}" ymax="{y1:.6g}"/>')
+    for o in env.obstacles:
+        lines.append(f'  <obstacle id="{o.id}" points="{o.n_points}">')
+        lines.append(f'    <pose xyz="{_fmt(o.center)}" rpy="{_fmt(_rpy(o.rotation))}"/>')
+        lines.append(f'    <size xyz="{_fmt(o.size)}"/>')
+        lines.append(f'    <aabb min="{_fmt(o.aabb_min)}" max="{_fmt(o.aabb_max)}"/>')
+        lines.append('  </obstacle>')
+    lines.append('</environment>')
+    return "\n".join(lines) + "\n"
+
+
+def environment_dict(env: Environment) -> dict:
+    """The environment as plain JSON-ready data."""
+    return {
+        "version": FORMAT_VERSION,
+        "frame": env.frame,
+        "units": "m",
+        "floor": {"normal": env.floor.normal.tolist(), "offset": env.floor.offset,
+                  "coefficients": env.floor.coefficients.tolist(), "inliers": env.floor.inliers},
+        "bounds": None if env.bounds is None else dict(zip(("xmin", "xmax", "ymin", "ymax"),
+                                                           env.bounds)),
+        "obstacles": [{"id": o.id, "points": o.n_points, "center": o.center.tolist(),
+                       "size": o.size.tolist(), "rpy": _rpy(o.rotation).tolist(),
+                       "rotation": o.rotation.tolist(), "aabb_min": o.aabb_min.tolist(),
+                       "aabb_max": o.aabb_max.tolist()} for o in env.obstacles],
+    }
+
+
+def write_environment_xml(path, env: Environment) -> Path:
+    return write_text_atomic(Path(path), environment_xml(env))
+
+
+def write_environment_json(path, env: Environment) -> Path:
+    return write_json_atomic(Path(path), environment_dict(env))
+
+
+def load_environment(path) -> Environment:
+    """Reads an environment file (``.xml`` or ``.json``); DataError naming file, line and field."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise DataError(f"environment file {path} cannot be read: {e.strerror}") from e
+    if path.suffix.lower() == ".json":
+        return _from_json(path, text)
+    if path.suffix.lower() == ".xml":
+        return _from_xml(path, text)
+    raise DataError(f"environment file {path}: unknown format {path.suffix!r}; give a .xml or "
+                    ".json file written by hoap-drake")
+
+
+class _Element:
+    def __init__(self, tag, attrs, line):
+        self.tag, self.attrs, self.line, self.children = tag, attrs, line, []
+
+
+def _parse_xml(path: Path, text: str) -> _Element:
+    parser = xml.parsers.expat.ParserCreate()
+    stack: list[_Element] = []
+    root: list[_Element] = []
+
+    def start(tag, attrs):
+        element = _Element(tag, attrs, parser.CurrentLineNumber)
+        (stack[-1].children if stack else root).append(element)
+        stack.append(element)
+
+    def end(tag):
+        stack.pop()
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    try:
+        parser.Parse(text, True)
+    except xml.parsers.expat.ExpatError as e:
+        raise DataError(f"{path}, line {e.lineno}: not well-formed XML "
+                        f"({xml.parsers.expat.ErrorString(e.code)})") from e
+    return root[0]
+
+
+def _floats(path, element: _Element, attr: str, n: int) -> np.ndarray:
+    where = f"{path}, line {element.line}: <{element.tag}>"
+    if attr not in element.attrs:
+        raise DataError(f"{where} has no {attr!r} attribute; write {n} number(s) there")
+    try:
+        values = np.array([float(v) for v in element.attrs[attr].split()])
+    except ValueError:
+        raise DataError(f"{where} {attr}={element.attrs[attr]!r} is not {n} number(s)") from None
+    if values.size != n or not np.all(np.isfinite(values)):
+        raise DataError(f"{where} {attr}={element.attrs[attr]!r} must be {n} finite number(s)")
+    return values
+
+
+def _child(path, element: _Element, tag: str) -> _Element:
+    found = [c for c in element.children if c.tag == tag]
+    if len(found) != 1:
+        raise DataError(f"{path}, line {element.line}: <{element.tag}> must hold exactly one "
+                        f"<{tag}>, found {len(found)}")
+    return found[0]
+
+
+def _from_xml(path: Path, text: str) -> Environment:
+    root = _parse_xml(path, text)
+    if root.tag != "environment":
+        raise DataError(f"{path}, line {root.line}: the root element is <{root.tag}>, not "
+                        "<environment>")
+    version = root.attrs.get("version")
+    if version != str(FORMAT_VERSION):
+        raise DataError(f"{path}, line {root.line}: <environment version={version!r}> is not the "
+                        f"supported version {FORMAT_VERSION}")
+    floor_el = _child(path, root, "floor")
+    coeffs = np.array([_floats(path, floor_el, k, 1)[0] for k in "abcd"])
+    try:
+        floor = Plane(coeffs[:3], coeffs[3], int(floor_el.attrs.get("inliers", 0)))
+    except (DataError, ValueError) as e:
+        raise DataError(f"{path}, line {floor_el.line}: <floor>: {e}") from e
+    bounds = None
+    bounds_el = [c for c in root.children if c.tag == "bounds"]
+    if bounds_el:
+        b = bounds_el[0]
+        bounds = tuple(_floats(path, b, k, 1)[0] for k in ("xmin", "xmax", "ymin", "ymax"))
+    obstacles = []
+    for el in root.children:
+        if el.tag != "obstacle":
+            continue
+        oid = el.attrs.get("id")
+        if not oid:
+            raise DataError(f"{path}, line {el.line}: <obstacle> has no id attribute")
+        pose = _child(path, el, "pose")
+        aabb = _child(path, el, "aabb")
+        try:
+            obstacles.append(Obstacle(
+                id=oid, center=_floats(path, pose, "xyz", 3),
+                size=_floats(path, _child(path, el, "size"), "xyz", 3),
+                rotation=RotationMatrix(RollPitchYaw(_floats(path, pose, "rpy", 3))).matrix(),
+                aabb_min=_floats(path, aabb, "min", 3), aabb_max=_floats(path, aabb, "max", 3),
+                n_points=int(el.attrs.get("points", 0))))
+        except ValueError as e:
+            raise DataError(f"{path}, line {el.line}: <obstacle id={oid!r}>: {e}") from e
+        except DataError as e:
+            raise DataError(f"{path}, line {el.line}: {e}") from e
+    try:
+        return Environment(floor, tuple(obstacles), bounds, root.attrs.get("frame", "world"))
+    except DataError as e:
+        raise DataError(f"{path}: {e}") from e
+
+
+def _from_json(path: Path, text: str) -> Environment:
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise DataError(f"{path}, line {e.lineno}: not valid JSON ({e.msg})") from e
+
+    def get(d, key, where):
+        if not isinstance(d, dict) or key not in d:
+            raise DataError(f"{path}: {where} has no {key!r} field")
+        return d[key]
+
+    def vec(value, n, where):
+        try:
+            v = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"{path}: {where} = {value!r} is not {n} numbers") from None
+        if v.shape != (n,) or not np.all(np.isfinite(v)):
+            raise DataError(f"{path}: {where} = {value!r} must be {n} finite numbers")
+        return v
+
+    if get(data, "version", "the file") != FORMAT_VERSION:
+        raise DataError(f"{path}: version {data['version']!r} is not the supported version "
+                        f"{FORMAT_VERSION}")
+    floor_d = get(data, "floor", "the file")
+    try:
+        floor = Plane(vec(get(floor_d, "normal", "floor"), 3, "floor.normal"),
+                      float(vec([get(floor_d, "offset", "floor")], 1, "floor.offset")[0]),
+                      int(floor_d.get("inliers", 0)))
+    except DataError as e:
+        raise DataError(f"{path}: floor: {e}") from e
+    b = data.get("bounds")
+    bounds = None
+    if b is not None:
+        bounds = tuple(float(vec([get(b, k, "bounds")], 1, f"bounds.{k}")[0])
+                       for k in ("xmin", "xmax", "ymin", "ymax"))
+    obstacles = []
+    items = get(data, "obstacles", "the file")
+    if not isinstance(items, list):
+        raise DataError(f"{path}: obstacles must be a list")
+    for k, o in enumerate(items):
+        where = f"obstacles[{k}]"
+        fields = dict(
+            id=str(get(o, "id", where)), center=vec(get(o, "center", where), 3, f"{where}.center"),
+            size=vec(get(o, "size", where), 3, f"{where}.size"),
+            rotation=RotationMatrix(RollPitchYaw(vec(get(o, "rpy", where), 3,
+                                                     f"{where}.rpy"))).matrix(),
+            aabb_min=vec(get(o, "aabb_min", where), 3, f"{where}.aabb_min"),
+            aabb_max=vec(get(o, "aabb_max", where), 3, f"{where}.aabb_max"),
+            n_points=int(o.get("points", 0)))
+        try:
+            obstacles.append(Obstacle(**fields))
+        except DataError as e:
+            raise DataError(f"{path}: {where}: {e}") from e
+    try:
+        return Environment(floor, tuple(obstacles), bounds, data.get("frame", "world"))
+    except DataError as e:
+        raise DataError(f"{path}: {e}") from e
+
+
+# ----------------------------------------------------------------------------- Drake geometry
+
+
+def environment_sdf(env: Environment, model_name: str = "perceived_obstacles",
+                    rgba: Sequence[float] = (0.35, 0.35, 0.38, 0.8)) -> str:
+    """SDFormat text of one model whose single link ``obstacles`` holds a box (visual and
+    collision) per perceived obstacle, posed in the link's frame; weld the link to the world."""
+    colour = _fmt(rgba)
+    geoms = []
+    for o in env.obstacles:
+        pose = f"{_fmt(o.center)} {_fmt(_rpy(o.rotation))}"
+        size = _fmt(np.maximum(o.size, 1e-4))
+        for role in ("visual", "collision"):
+            material = f"<material><diffuse>{colour}</diffuse></material>" if role == "visual" else ""
+            geoms.append(f'      <{role} name="{o.id}_{role}"><pose>{pose}</pose>'
+                         f'<geometry><box><size>{size}</size></box></geometry>{material}</{role}>')
+    body = "\n".join(geoms)
+    return f'''<?xml version="1.0"?>
+<!-- Obstacles perceived by hoap_drake's front end (boxes standing on the floor), in World. -->
+<sdf version="1.7">
+  <model name="{model_name}">
+    <link name="obstacles">
+      <inertial><mass>1.0</mass></inertial>
+{body}
+    </link>
+  </model>
+</sdf>
+'''
+
+
+def write_environment_sdf(path, env: Environment) -> Path:
+    return write_text_atomic(Path(path), environment_sdf(env))
+
+
+def AddPerceivedObstacles(plant, env: Environment, parser=None,
+                          model_name: str = "perceived_obstacles"):
+    """Adds the perceived boxes to a MultibodyPlant (not finalized), welded to the world;
+    returns the model instance."""
+    from pydrake.multibody.parsing import Parser
+
+    parser = parser or Parser(plant)
+    (model,) = parser.AddModelsFromString(environment_sdf(env, model_name), "sdf")
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("obstacles", model))
+    return model

@@ -1,0 +1,52 @@
+"""`stand_up`: HOAP-3 stands up from a chair in contact, replaying the real robot's stand-up."""
+
+import numpy as np
+import pytest
+
+from hoap_drake.robot.recording import shared_standup_dir
+from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
+from hoap_drake.scenarios.runner import run_scenario
+
+pytestmark = pytest.mark.skipif(
+    not (shared_standup_dir() / "levantate_sinRs.csv").is_file(),
+    reason=f"the real stand-up recording is not in {shared_standup_dir()} "
+           "(set HOAP_DRAKE_STANDUP_DIR to its folder)")
+
+
+@pytest.fixture(scope="module")
+def stand_up(tmp_path_factory):
+    out = tmp_path_factory.mktemp("stand_up")
+    summary = run_scenario(load_scenario(shipped_scenarios()["stand_up"]), "stand_up", out,
+                           record=False)
+    return summary, dict(np.load(out / "logs.npz"))
+
+
+def test_starts_seated_on_the_chair(stand_up):
+    summary, logs = stand_up
+    mg = summary["metrics"]["total_mass_kg"] * 9.81
+    early = (logs["t"] > 0.2) & (logs["t"] < 0.9)
+    # Seated: the seat carries part of the weight, the feet the rest, and together all of it.
+    seat = logs["other_normal_force"][early, 0]
+    assert np.all(seat > 0.2 * mg)
+    assert np.allclose((seat + logs["normal_force"][early, 0]) / mg, 1.0, atol=0.02)
+
+
+def test_stands_up_and_ends_standing(stand_up):
+    summary, logs = stand_up
+    m = summary["metrics"]
+    assert summary["success"], summary["failure"]
+    assert m["stood_up"]
+    assert m["seat_off_time_s"] is not None and 1.0 < m["seat_off_time_s"] < 2.0
+    assert m["final_torso_height_m"] == pytest.approx(m["final_posture_torso_height_m"], abs=0.01)
+    assert m["final_torso_tilt_deg"] < 10.0
+    assert logs["other_normal_force"][-1, 0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_cop_inside_and_torques_under_peaks_after_seat_off(stand_up):
+    m = stand_up[0]["metrics"]
+    assert m["cop_margin_min_after_seat_off_m"] > 0.0
+    assert m["peak_torque_ratio_max"] < 1.0
+    # The simulated CoP against the 3-link model's ZMP and the real robot's measured ZMP: both
+    # reported; the full model's CoP sits within a few centimetres of either.
+    assert m["model_zmp_vs_cop_mae_m"] < 0.03
+    assert m["recorded_zmp_vs_cop_mae_m"] < 0.03
