@@ -20,7 +20,7 @@ directives:
     child: floor::floor
 - add_model:
     name: chair
-    file: package://hoap_drake/chair.sdf
+    file: package://hoap_drake/standup_chair.sdf
 # The seat's front edge 15 mm behind the ankles (the soles' midpoint is the origin).
 - add_weld:
     parent: world

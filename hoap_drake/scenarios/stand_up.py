@@ -1,6 +1,6 @@
 """Standing up from a chair (thesis ch. 3, section 6 of the stand-up issue), in contact.
 
-HOAP-3 sits on `models/chair.sdf` in the `seated` posture (the start of the real stand-up
+HOAP-3 sits on `models/standup_chair.sdf` in the `seated` posture (the start of the real stand-up
 recording) and tracks a 3-link sagittal trajectory, mapped to both legs' hip, knee and ankle
 pitch and the waist by `sagittal_posture` (arms hanging), under the in-plant PD. The seat and
 the floor are real contacts: the pelvis' underside rests on the seat until the motion lifts it.
