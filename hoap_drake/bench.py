@@ -24,6 +24,7 @@ The machine is noisy (2 cores): every figure is the median of `repeats` runs.
 from __future__ import annotations
 
 import copy
+import importlib
 import statistics
 import time
 
@@ -129,6 +130,11 @@ def _triple_pendulum_cost(n: int = 100_000) -> float:
     return (time.perf_counter() - start) / n
 
 
+#: Chapter packages with benchmarks of their own (`run_benchmarks(repeats) -> dict` and
+#: `table_rows(results) -> [(name, value, ratio)]`).
+CHAPTER_BENCHMARKS = ("hoap_drake.perception.bench",)
+
+
 def run_benchmarks(repeats: int = 3, quiet: bool = True) -> dict:
     """Runs every benchmark `repeats` times (interleaved); returns medians, ratios and raw runs."""
     if repeats < 1:
@@ -162,7 +168,13 @@ def run_benchmarks(repeats: int = 3, quiet: bool = True) -> dict:
         raw["ik_whole_body_s"].append(ik["whole_body_s"])
         raw["ik_drake_s"].append(ik["drake_ik_s"])
     med = {k: statistics.median(v) for k, v in raw.items()}
+    chapters = {}
+    for module in CHAPTER_BENCHMARKS:
+        if not quiet:
+            print(f"bench: {module}")
+        chapters[module] = importlib.import_module(module).run_benchmarks(repeats)
     return {
+        "chapters": chapters,
         "repeats": repeats,
         "sim_duration_s": BENCH_DURATION,
         "median": med,
@@ -202,6 +214,8 @@ def print_table(results: dict) -> None:
         ("Drake InverseKinematics, per sample", f"{med['ik_drake_s'] * 1e3:.2f} ms",
          f"{ratios['drake_ik_over_whole_body_ik']:.1f}"),
     ]
+    for module, chapter in results.get("chapters", {}).items():
+        rows += [tuple(row) for row in importlib.import_module(module).table_rows(chapter)]
     print(f"median of {results['repeats']} runs, {results['sim_duration_s']} s simulated each")
     print(f"{'benchmark':48s} {'median':>10s} {'ratio':>8s}")
     for name, value, ratio in rows:

@@ -14,6 +14,7 @@ traceback instead. A run that completes but whose robot falls exits with status 
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import shutil
 import subprocess
@@ -24,6 +25,9 @@ from hoap_drake.errors import ConfigError, HoapDrakeError
 
 #: The main job: the richest scenario that works today.
 MAIN_SCENARIO = "walk"
+
+#: Chapter packages that add subcommands (`add_subcommands(subparsers)`).
+COMMAND_MODULES = ("hoap_drake.perception.commands",)
 
 
 def _cmd_run(args) -> int:
@@ -78,11 +82,18 @@ def _cmd_list(args) -> int:
 
 def _cmd_diagram(args) -> int:
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+    from hoap_drake.scenarios.kinds import ROBOT, kind_module, scenario_kind
     from hoap_drake.scenarios.runner import BuildScenarioDiagram, make_meshcat
 
     name, path = resolve_scenario(args.scenario)
-    scenario = load_scenario(path)
-    diagram, _ = BuildScenarioDiagram(scenario, make_meshcat())
+    kind = scenario_kind(path)
+    if kind == ROBOT:
+        diagram, _ = BuildScenarioDiagram(load_scenario(path), make_meshcat())
+    else:
+        module = kind_module(kind)
+        if not hasattr(module, "build_diagram"):
+            raise ConfigError(f"scenario {name} (kind {kind}) has no system diagram to draw")
+        diagram = module.build_diagram(module.load(path))
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     dot = out_dir / f"{name}.dot"
@@ -165,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
                               "(thesis fig. 2.19, 2.20)")
     dynamics.add_argument("--out", default="out/dynamics")
     dynamics.set_defaults(func=_cmd_dynamics)
+
+    for module in COMMAND_MODULES:
+        importlib.import_module(module).add_subcommands(sub)
 
     model = sub.add_parser("model", help="rewrite models/hoap3*.urdf from the joint table")
     model.add_argument("--check", action="store_true", help="only check they are up to date")

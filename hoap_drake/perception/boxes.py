@@ -4,7 +4,9 @@ A cluster's points are expressed in a floor frame F (z along the floor's unit no
 World x projected on the floor, origin the foot of World's origin on the plane). The oriented
 box is the minimum-area rectangle of the points' floor coordinates (rotating calipers over the
 2-D convex hull: the optimum has a side on a hull edge), extruded from the floor (height 0: the
-obstacle stands on it, its lowest points having been taken as floor) to the highest point. The
+obstacle stands on it, its lowest points having been taken as floor) to its top: a high
+percentile of the points' heights, which the few highest points, lifted by the depth noise,
+do not decide. The
 axis-aligned box bounds the points and their feet on the floor along World's axes.
 
 The rectangle's yaw is reported in [-pi/4, pi/4): a box has four equivalent headings, and this
@@ -59,11 +61,13 @@ def min_area_rectangle(uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     return centre, size, theta
 
 
-def fit_box(points_W: np.ndarray, floor: Plane, obstacle_id: str) -> Obstacle:
-    """The oriented and the axis-aligned box of one cluster standing on `floor`."""
+def fit_box(points_W: np.ndarray, floor: Plane, obstacle_id: str,
+            top_percentile: float = 100.0) -> Obstacle:
+    """The oriented and the axis-aligned box of one cluster standing on `floor`; its height is
+    the `top_percentile` percentile of the points' heights (100: the highest point)."""
     R_WF, p_WF = floor_frame(floor)
     p_F = (points_W - p_WF) @ R_WF
-    height = max(float(p_F[:, 2].max()), 0.0)
+    height = max(float(np.percentile(p_F[:, 2], top_percentile)), 0.0)
     centre_uv, size_uv, theta = min_area_rectangle(p_F[:, :2])
     c, s = math.cos(theta), math.sin(theta)
     R_FB = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -190,9 +190,10 @@ class DepthNoise(LeafSystem):
 
 
 def AddRoomCamera(builder, config: CameraConfig, noise: DepthNoiseConfig, seed: int,
-                  plant=None, scene_graph=None):
-    """Adds the camera of `config` (a VTK renderer when none is named; no LCM traffic) and a
-    `DepthNoise` after its depth image; returns (RgbdSensor, DepthNoise).
+                  plant=None, scene_graph=None, lcm_buses=None):
+    """Adds the camera of `config` (a VTK renderer when none is named) and a `DepthNoise` after
+    its depth image; returns (RgbdSensor, DepthNoise). Without `lcm_buses`, the camera's bus is
+    a null one (no LCM traffic); a diagram that makes buses elsewhere too must pass them.
 
     The sensor is Drake's ``rgbd_sensor_{name}``; the noise system is ``{name}.depth_noise``.
     """
@@ -201,7 +202,8 @@ def AddRoomCamera(builder, config: CameraConfig, noise: DepthNoiseConfig, seed: 
                           "depth image)")
     if not config.renderer_class:
         config.renderer_class = RenderEngineVtkParams()
-    buses = ApplyLcmBusConfig({config.lcm_bus: None}, builder)
+    buses = lcm_buses if lcm_buses is not None else ApplyLcmBusConfig({config.lcm_bus: None},
+                                                                       builder)
     try:
         ApplyCameraConfig(config, builder, lcm_buses=buses, plant=plant, scene_graph=scene_graph)
     except RuntimeError as e:
@@ -211,3 +213,50 @@ def AddRoomCamera(builder, config: CameraConfig, noise: DepthNoiseConfig, seed: 
     noisy.set_name(f"{config.name}.depth_noise")
     builder.Connect(sensor.depth_image_32F_output_port(), noisy.get_input_port())
     return sensor, noisy
+
+
+class DepthProjector:
+    """Depth image -> points in World inside a box, fast: the pixel rays rotated into World are
+    cached for the last camera pose, and validity and the crop are tested in one pass (float32).
+    """
+
+    def __init__(self, info: CameraInfo):
+        self._rays = pixel_rays(info).reshape(-1, 3).astype(np.float32)
+        self._shape = (info.height(), info.width())
+        self._pose = None
+        self._rays_W = None
+
+    def __call__(self, depth: np.ndarray, X_WC: RigidTransform, lo, hi,
+                 columns: bool = False) -> tuple:
+        """(points inside [lo, hi], number of valid pixels). The points are K x 3 (float64), or
+        with `columns` a tuple of their x, y and z arrays (float32)."""
+        d = np.asarray(depth)
+        if d.ndim == 3:
+            d = d[:, :, 0]
+        if d.shape != self._shape:
+            raise DataError(f"depth image is {d.shape[1]} x {d.shape[0]} pixels but the camera's "
+                            f"intrinsics are {self._shape[1]} x {self._shape[0]}")
+        pose = X_WC.GetAsMatrix4()
+        if self._pose is None or not np.array_equal(pose, self._pose):
+            self._pose = pose
+            R = pose[:3, :3].astype(np.float32)
+            self._rays_W = [np.ascontiguousarray(self._rays @ R[k]) for k in range(3)]
+        d = d.reshape(-1).astype(np.float32, copy=False)
+        valid = np.isfinite(d) & (d > 0)
+        n_valid = int(np.count_nonzero(valid))
+        t = pose[:3, 3]
+        keep = valid
+        coords = []
+        with np.errstate(invalid="ignore"):
+            for k in range(3):
+                c = d * self._rays_W[k]
+                c += np.float32(t[k])
+                keep = keep & (c >= lo[k]) & (c <= hi[k])
+                coords.append(c)
+        idx = np.flatnonzero(keep)
+        if columns:
+            return tuple(c[idx] for c in coords), n_valid
+        out = np.empty((len(idx), 3))
+        for k in range(3):
+            out[:, k] = coords[k][idx]
+        return out, n_valid

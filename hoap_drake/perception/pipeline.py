@@ -13,8 +13,10 @@ Stages
   the walls are cut here rather than perceived. What is left near a wall loses at most
   ``wall_margin`` of its extent.
 - Voxel grid: every point is replaced, with the others in its cube of side ``voxel_size``, by
-  their centroid (PCL's VoxelGrid). The cubes are aligned with the crop box's corner; the
-  centroids come from per-cube sums over a dense grid (``numpy.bincount``), O(N).
+  their centroid (PCL's VoxelGrid); cubes holding fewer than ``min_points_per_voxel`` points
+  are dropped (PCL's minimum points number per voxel: the depth noise's isolated tails). The
+  cubes are aligned with the crop box's corner; the centroids come from per-cube sums over a
+  dense grid (``numpy.bincount``), O(N).
 - Normals: the covariance of each voxel point's ``normal_neighbours`` nearest neighbours
   (eq. 6.1); the normal is the eigenvector of the smallest eigenvalue (eq. 6.3), flipped so that
   n . (v_p - p) > 0 (eq. 6.2) for the viewpoint v_p (the camera).
@@ -26,10 +28,16 @@ Stages
   ``floor_threshold + floor_threshold_range2 * r^2``. The best plane is refit by least squares
   (PCA) to its inliers twice. The thesis expects about 70 % of the points on the floor;
   `PerceptionError` when fewer than ``min_floor_fraction`` are.
-- Obstacles: the points more than the threshold above the floor, clustered with
+- Walls: what the crop leaves of the walls (their depth noise reaches into the room) goes by
+  its normals (`wall_points`).
+- Obstacles: the other points more than the threshold above the floor, clustered with
   ``cluster_tolerance`` (algorithm 4); clusters of fewer than ``min_cluster_size`` points or
   lower than ``min_obstacle_height`` above the floor are dropped (noise, not obstacles).
-- Boxes: `hoap_drake.perception.boxes.fit_box`.
+- Boxes: `hoap_drake.perception.boxes.fit_box` on each cluster's points moved onto their local
+  plane (the normals' PCA, a first-order moving least squares, which averages the depth noise
+  across surfaces), leaving out points with fewer than ``min_box_support`` neighbours of their
+  own cluster in their 3 x 3 x 3 block (lone rim voxels); the top is the
+  ``top_percentile`` percentile of the heights.
 
 Obstacles are numbered ``obstacle_0`` ... in order of their centre's x then y.
 """
@@ -40,7 +48,6 @@ import time
 from typing import Optional
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from hoap_drake.errors import ConfigError, DataError
 from hoap_drake.perception.boxes import fit_box
@@ -48,7 +55,7 @@ from hoap_drake.perception.clustering import euclidean_clusters
 from hoap_drake.perception.environment import Environment, Plane
 
 #: Point labels in `PipelineResult.labels`.
-FLOOR, OBSTACLE, REJECTED = 0, 1, 2
+FLOOR, OBSTACLE, REJECTED, WALL = 0, 1, 2, 3
 
 
 class PerceptionError(DataError):
@@ -60,10 +67,13 @@ class PipelineConfig:
     """Parameters of the pipeline (SI units, radians); see the module docstring."""
 
     room_bounds: list[float] = dataclasses.field(default_factory=lambda: [-1.5, 1.5, -1.2, 1.2])
-    wall_margin: float = 0.03
+    wall_margin: float = 0.02
+    wall_band: float = 0.09
+    wall_normal_tolerance: float = 0.6
     crop_z: list[float] = dataclasses.field(default_factory=lambda: [-0.2, 1.0])
     voxel_size: float = 0.03
-    normal_neighbours: int = 12
+    min_points_per_voxel: int = 4
+    normal_reach: int = 1
     floor_max_tilt: float = 0.35
     floor_threshold: float = 0.012
     floor_threshold_range2: float = 0.0015
@@ -76,6 +86,8 @@ class PipelineConfig:
     min_cluster_size: int = 12
     max_cluster_size: int = 200000
     min_obstacle_height: float = 0.035
+    min_box_support: int = 3
+    top_percentile: float = 97.0
     seed: int = 0
 
     def validate(self, where: str = "pipeline") -> "PipelineConfig":
@@ -90,25 +102,34 @@ class PipelineConfig:
         if len(self.crop_z) != 2 or not self.crop_z[0] < self.crop_z[1]:
             raise ConfigError(f"{where}.crop_z must be [z_min, z_max] with z_min < z_max (m), got "
                               f"{self.crop_z}")
-        positive = ("voxel_size", "floor_threshold", "cluster_tolerance", "floor_normal_tolerance")
+        positive = ("voxel_size", "floor_threshold", "cluster_tolerance", "floor_normal_tolerance",
+                    "wall_normal_tolerance")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{where}.{name} must be > 0, got {getattr(self, name)}")
         if not 0.001 <= self.voxel_size <= 0.2:
             raise ConfigError(f"{where}.voxel_size {self.voxel_size} m is outside [0.001, 0.2] "
                               "(the thesis shows 0.005-0.08 m)")
-        for name in ("normal_neighbours", "ransac_iterations", "ransac_sample"):
+        for name in ("ransac_iterations", "ransac_sample"):
             if getattr(self, name) < 3:
                 raise ConfigError(f"{where}.{name} must be >= 3, got {getattr(self, name)}")
+        if not 1 <= self.normal_reach <= 3:
+            raise ConfigError(f"{where}.normal_reach must be 1, 2 or 3 voxels, got "
+                              f"{self.normal_reach}")
+        if self.min_points_per_voxel < 1:
+            raise ConfigError(f"{where}.min_points_per_voxel must be >= 1")
         if not 0 < self.floor_max_tilt < math.pi / 2:
             raise ConfigError(f"{where}.floor_max_tilt must be in (0, pi/2) rad")
         if not 0 < self.min_floor_fraction <= 1:
             raise ConfigError(f"{where}.min_floor_fraction must be in (0, 1]")
         if not 1 <= self.min_cluster_size <= self.max_cluster_size:
             raise ConfigError(f"{where}: need 1 <= min_cluster_size <= max_cluster_size")
-        if self.min_obstacle_height < 0 or self.floor_threshold_range2 < 0:
-            raise ConfigError(f"{where}: min_obstacle_height and floor_threshold_range2 must be "
-                              ">= 0")
+        if self.min_obstacle_height < 0 or self.floor_threshold_range2 < 0 or self.wall_band < 0:
+            raise ConfigError(f"{where}: min_obstacle_height, floor_threshold_range2 and "
+                              "wall_band must be >= 0")
+        if not 50 <= self.top_percentile <= 100:
+            raise ConfigError(f"{where}.top_percentile must be in [50, 100], got "
+                              f"{self.top_percentile}")
         if self.refine_iterations < 0:
             raise ConfigError(f"{where}.refine_iterations must be >= 0")
         return self
@@ -126,8 +147,8 @@ class PipelineResult:
     Attributes:
       environment: the floor, the obstacles and the room bounds.
       points: the voxel-grid cloud (M x 3, World); normals: its unit normals (M x 3).
-      labels: per voxel point, FLOOR, OBSTACLE or REJECTED (neither: below the floor, beside it,
-        or in a dropped cluster).
+      labels: per voxel point, FLOOR, OBSTACLE, WALL or REJECTED (none of those: below the
+        floor, beside it, or in a dropped cluster).
       cluster: per voxel point, the index of its obstacle in ``environment.obstacles``, or -1.
       timings_ms: wall time of each stage, ms (in order).
       stats: counts (points in, cropped, voxels, floor inliers, clusters kept / dropped) and the
@@ -143,45 +164,146 @@ class PipelineResult:
     stats: dict
 
 
-def crop(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    keep = np.all((points >= lo) & (points <= hi), axis=1)
-    return points[keep]
+#: Empty cells around the voxel grid, so that neighbour blocks (reach <= PAD) need no bounds test.
+PAD = 3
 
 
-def voxel_grid(points: np.ndarray, leaf: float, origin: np.ndarray,
-               extent: np.ndarray) -> np.ndarray:
-    """Centroids of the points in each occupied cube of side `leaf` (cubes from `origin`)."""
-    dims = np.maximum(np.ceil(extent / leaf).astype(np.int64), 1)
-    idx = np.minimum(((points - origin) / leaf).astype(np.int64), dims - 1)
-    key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+@dataclasses.dataclass
+class VoxelCloud:
+    """The voxel-grid cloud: centroids (M x 3), raw points per voxel (M,), and each voxel's
+    linear key in the dense grid of shape `dims` (cubes of side `leaf`, the first real one at
+    `origin`, with PAD empty cells on every side)."""
+
+    points: np.ndarray
+    counts: np.ndarray
+    keys: np.ndarray
+    dims: np.ndarray
+    origin: np.ndarray
+    leaf: float
+
+
+def voxel_grid(points: np.ndarray, leaf: float, origin: np.ndarray, extent: np.ndarray,
+               min_points: int = 1) -> VoxelCloud:
+    """Centroids of the points in each cube of side `leaf` (cubes from `origin`) holding at
+    least `min_points` of them (PCL's VoxelGrid with a minimum points number per voxel).
+
+    `points` is N x 3, or a tuple of its three columns (contiguous arrays, any float type)."""
+    inner = np.maximum(np.ceil(np.asarray(extent) / leaf).astype(np.int64), 1)
+    dims = inner + 2 * PAD
     size = int(np.prod(dims))
     if size > 50_000_000:
-        raise ConfigError(f"voxel grid of {dims.tolist()} cells is too large: raise voxel_size or "
+        raise ConfigError(f"voxel grid of {inner.tolist()} cells is too large: raise voxel_size or "
                           "shrink the crop box")
+    if isinstance(points, tuple):
+        cols = list(points)
+    else:
+        cols = [np.ascontiguousarray(points[:, k]) for k in range(3)]
+    key = None
+    for k in range(3):
+        # In the columns' own precision (float32 from the projector: half the memory traffic).
+        dtype = cols[k].dtype.type
+        i = ((cols[k] - dtype(origin[k])) * dtype(1.0 / leaf)).astype(np.intp)
+        np.clip(i, 0, inner[k] - 1, out=i)
+        i += PAD
+        key = i if key is None else key * dims[k] + i
     counts = np.bincount(key, minlength=size)
-    occupied = np.flatnonzero(counts)
+    occupied = np.flatnonzero(counts >= max(min_points, 1))
     out = np.empty((len(occupied), 3))
     for k in range(3):
-        out[:, k] = np.bincount(key, weights=points[:, k], minlength=size)[occupied]
-    return out / counts[occupied][:, None]
+        out[:, k] = np.bincount(key, weights=cols[k], minlength=size)[occupied]
+    n = counts[occupied]
+    return VoxelCloud(out / n[:, None], n, occupied, dims, np.asarray(origin, float), leaf)
 
 
-def estimate_normals(points: np.ndarray, k: int, viewpoint: np.ndarray,
-                     tree: Optional[cKDTree] = None) -> np.ndarray:
-    """Unit normals by PCA of the k nearest neighbours (eq. 6.1, 6.3), facing `viewpoint` (6.2)."""
-    n = len(points)
-    k = min(k, n)
-    tree = tree if tree is not None else cKDTree(points)
-    _, nbr = tree.query(points, k=k)
-    nbr = nbr.reshape(n, k)
-    Q = points[nbr]                                  # n x k x 3
-    Q = Q - Q.mean(axis=1, keepdims=True)
-    C = np.einsum("nki,nkj->nij", Q, Q) / k          # eq. 6.1
-    _, vecs = np.linalg.eigh(C)                      # ascending eigenvalues
-    normals = vecs[:, :, 0]                          # eq. 6.3: the smallest one's eigenvector
-    flip = np.einsum("ni,ni->n", normals, viewpoint - points) < 0
-    normals[flip] *= -1.0                            # eq. 6.2
-    return normals
+def block_neighbours(cloud: VoxelCloud, reach: int = 1) -> np.ndarray:
+    """((2 reach + 1)^3, M) indices of each voxel's occupied neighbours in its block (itself
+    included), M (one past the last point) where the neighbouring cube is empty."""
+    if not 1 <= reach <= PAD:
+        raise ConfigError(f"neighbour block reach {reach} must be in [1, {PAD}]")
+    dims = cloud.dims
+    M = len(cloud.keys)
+    slot = np.full(int(np.prod(dims)), M, dtype=np.intp)
+    slot[cloud.keys] = np.arange(M)
+    r = np.arange(-reach, reach + 1)
+    d = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+    dk = (d[:, 0] * dims[1] + d[:, 1]) * dims[2] + d[:, 2]
+    return slot[dk[:, None] + cloud.keys[None, :]]
+
+
+def smallest_eigenvectors(C: np.ndarray) -> np.ndarray:
+    """Unit eigenvectors of the smallest eigenvalue of symmetric 3 x 3 matrices (n x 3 x 3), in
+    closed form (trigonometric eigenvalues, then the largest cross product of two rows of
+    C - lambda I); +z for an isotropic matrix."""
+    a00, a11, a22 = C[:, 0, 0], C[:, 1, 1], C[:, 2, 2]
+    a01, a02, a12 = C[:, 0, 1], C[:, 0, 2], C[:, 1, 2]
+    q = (a00 + a11 + a22) / 3
+    p1 = a01 ** 2 + a02 ** 2 + a12 ** 2
+    p2 = (a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2 + 2 * p1
+    p = np.sqrt(p2 / 6)
+    safe = np.where(p > 0, p, 1.0)
+    b00, b11, b22 = (a00 - q) / safe, (a11 - q) / safe, (a22 - q) / safe
+    b01, b02, b12 = a01 / safe, a02 / safe, a12 / safe
+    det = b00 * (b11 * b22 - b12 ** 2) - b01 * (b01 * b22 - b12 * b02) + b02 * (b01 * b12 - b11 * b02)
+    phi = np.arccos(np.clip(det / 2, -1.0, 1.0)) / 3
+    lam = q + 2 * p * np.cos(phi + 2 * math.pi / 3)
+    r0 = np.stack([a00 - lam, a01, a02], axis=1)
+    r1 = np.stack([a01, a11 - lam, a12], axis=1)
+    r2 = np.stack([a02, a12, a22 - lam], axis=1)
+    cands = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=1)
+    norms = np.einsum("nci,nci->nc", cands, cands)
+    best = np.argmax(norms, axis=1)
+    v = cands[np.arange(len(C)), best]
+    nv = np.sqrt(norms[np.arange(len(C)), best])
+    degenerate = ~(nv > 1e-30) | ~(p > 0)
+    v = v / np.where(degenerate, 1.0, nv)[:, None]
+    v[degenerate] = (0.0, 0.0, 1.0)
+    return v
+
+
+def estimate_normals(cloud: VoxelCloud, viewpoint: np.ndarray, reach: int = 1,
+                     neighbours: Optional[np.ndarray] = None,
+                     return_projected: bool = False):
+    """Unit normals of the voxel cloud by PCA of each point's neighbours (eq. 6.1, 6.3), facing
+    `viewpoint` (eq. 6.2). The neighbours of a voxel are the occupied voxels of its
+    (2 reach + 1)^3 block (itself included, `block_neighbours`), a radius of about
+    (reach + 0.5) leaves; the
+    covariance comes from the block's sums of p and p p^T (coordinates taken about the cloud's
+    mean, so the subtraction loses no precision at room scale).
+
+    With `return_projected`, also returns each point projected onto its neighbourhood's plane
+    (the plane through the neighbours' centroid with that normal): the depth noise, mostly across
+    the surface, is averaged out there, so boxes fitted to these points are not inflated by it.
+    """
+    V = cloud.points
+    j = block_neighbours(cloud, reach) if neighbours is None else neighbours
+    c = V.mean(axis=0)
+    X = V - c
+    F = np.empty((len(V) + 1, 10))
+    F[:-1, 0:3] = X
+    F[:-1, 3] = X[:, 0] * X[:, 0]
+    F[:-1, 4] = X[:, 0] * X[:, 1]
+    F[:-1, 5] = X[:, 0] * X[:, 2]
+    F[:-1, 6] = X[:, 1] * X[:, 1]
+    F[:-1, 7] = X[:, 1] * X[:, 2]
+    F[:-1, 8] = X[:, 2] * X[:, 2]
+    F[:-1, 9] = 1.0
+    F[-1] = 0.0                                            # index M: an empty neighbour
+    S = np.zeros((len(V), 10))
+    for row in j:
+        S += np.take(F, row, axis=0)
+    n = S[:, 9]
+    m = S[:, 0:3] / n[:, None]
+    C = np.empty((len(V), 3, 3))                           # eq. 6.1
+    for col, (a, b) in zip(range(3, 9), ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+        C[:, a, b] = C[:, b, a] = S[:, col] / n - m[:, a] * m[:, b]
+    normals = smallest_eigenvectors(C)                     # eq. 6.3
+    flip = np.einsum("ni,ni->n", normals, viewpoint - V) < 0
+    normals[flip] *= -1.0                                  # eq. 6.2
+    if not return_projected:
+        return normals
+    # Each point moved onto its neighbourhood's plane (first-order moving least squares).
+    along = np.einsum("ni,ni->n", X - m, normals)
+    return normals, V - along[:, None] * normals
 
 
 def _plane_through(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,19 +316,26 @@ def _plane_through(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return n, -np.einsum("hi,hi->h", n, p[:, 0])
 
 
-def _fit_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Least-squares plane (unit normal with z >= 0, offset) through points."""
-    c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
-    n = vt[-1]
+def _fit_plane(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, float]:
+    """Weighted least-squares plane (unit normal with z >= 0, offset) through points."""
+    w = weights / weights.sum()
+    c = w @ points
+    X = points - c
+    _, vecs = np.linalg.eigh((X * w[:, None]).T @ X)
+    n = vecs[:, 0]
     if n[2] < 0:
         n = -n
     return n, -float(n @ c)
 
 
 def ransac_floor(points: np.ndarray, normals: np.ndarray, threshold: np.ndarray,
-                 config: PipelineConfig, rng: np.random.Generator) -> tuple[Plane, np.ndarray]:
-    """The floor plane and its inlier mask (module docstring). PerceptionError if none."""
+                 config: PipelineConfig, rng: np.random.Generator,
+                 weights: Optional[np.ndarray] = None) -> tuple[Plane, np.ndarray]:
+    """The floor plane and its inlier mask (module docstring). PerceptionError if none.
+
+    The refit weighs each voxel point by `weights` (the raw points it stands for), so that it
+    fits the raw points: unweighted, the sparse voxels of the noise's tails would pull it."""
+    weights = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
     n_pts = len(points)
     cos_tilt = math.cos(config.floor_max_tilt)
     cos_normal = math.cos(config.floor_normal_tolerance)
@@ -234,7 +363,7 @@ def ransac_floor(points: np.ndarray, normals: np.ndarray, threshold: np.ndarray,
     for _ in range(config.refine_iterations):
         if np.count_nonzero(mask) < 3:
             break
-        n, d = _fit_plane(points[mask])
+        n, d = _fit_plane(points[mask], weights[mask])
         mask = inliers(n, d)
     fraction = np.count_nonzero(mask) / n_pts
     if fraction < config.min_floor_fraction:
@@ -245,42 +374,82 @@ def ransac_floor(points: np.ndarray, normals: np.ndarray, threshold: np.ndarray,
     return Plane(n, d, int(np.count_nonzero(mask))), mask
 
 
-def run_pipeline(points_W, config: PipelineConfig,
-                 viewpoint_W: Optional[np.ndarray] = None) -> PipelineResult:
+def wall_points(points: np.ndarray, normals: np.ndarray, config: PipelineConfig) -> np.ndarray:
+    """Points on the room's walls: within ``wall_band`` of a wall's plane with a normal within
+    ``wall_normal_tolerance`` of the wall's. An obstacle against a wall shows the wall its
+    hidden face only; its visible faces are parallel to the wall's normal (sides, top) or
+    farther than the band (its front), so they stay."""
+    x0, x1, y0, y1 = config.room_bounds
+    cos_tol = math.cos(config.wall_normal_tolerance)
+    band = config.wall_band
+    out = np.zeros(len(points), dtype=bool)
+    for axis, value in ((0, x0), (0, x1), (1, y0), (1, y1)):
+        out |= (np.abs(points[:, axis] - value) <= band) & (np.abs(normals[:, axis]) >= cos_tol)
+    return out
+
+
+def crop_mask(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        m = (points[:, 0] >= lo[0]) & (points[:, 0] <= hi[0])
+        m &= (points[:, 1] >= lo[1]) & (points[:, 1] <= hi[1])
+        m &= (points[:, 2] >= lo[2]) & (points[:, 2] <= hi[2])
+    return m
+
+
+def run_pipeline(points_W, config: PipelineConfig, viewpoint_W: Optional[np.ndarray] = None, *,
+                 cropped: bool = False, timings: Optional[dict] = None,
+                 points_in: Optional[int] = None) -> PipelineResult:
     """Runs every stage on a cloud in World (N x 3, m); see the module docstring.
 
     `viewpoint_W` is the camera's position (normals face it, thresholds grow with the range from
-    it); None puts it far above the room (normals face up, thresholds do not grow).
+    it); None puts it far above the room (normals face up, thresholds do not grow). `cropped`
+    says the points are already inside the crop box (the front end crops while it projects the
+    depth image); `timings` and `points_in` carry that stage's time and count.
     """
-    timings = {}
+    timings = dict(timings or {})
     clock = time.perf_counter
-    t0 = clock()
-    P = np.asarray(points_W, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise DataError(f"extract_environment: points_W has shape {P.shape}; give N x 3 (m)")
-    P = P[np.all(np.isfinite(P), axis=1)]
-    n_in = len(P)
-    if n_in == 0:
-        raise PerceptionError("the frame has no valid depth: every pixel is invalid (too near, "
-                              "too far or no return); check the camera's pose and range")
-    lo, hi = config.crop_box()
-    P = crop(P, lo, hi)
-    timings["crop"] = (clock() - t0) * 1e3
-    if len(P) < 3:
-        raise PerceptionError(f"no points inside the room: {n_in} valid points, {len(P)} inside "
-                              f"the crop box {lo.round(3).tolist()} - {hi.round(3).tolist()}; "
-                              "check room_bounds and the camera's pose")
     t = clock()
-    V = voxel_grid(P, config.voxel_size, lo, hi - lo)
+    lo, hi = config.crop_box()
+    if cropped and isinstance(points_W, tuple):
+        P = points_W                                  # x, y, z columns from DepthProjector
+        n_cropped = len(P[0])
+    else:
+        P = np.asarray(points_W, dtype=float)
+        if P.ndim != 2 or P.shape[1] != 3:
+            raise DataError(f"extract_environment: points_W has shape {P.shape}; give N x 3 (m)")
+        n_cropped = len(P)
+    if not cropped:
+        finite = np.all(np.isfinite(P), axis=1)
+        n_in = int(np.count_nonzero(finite))
+        if n_in == 0:
+            raise PerceptionError("the frame has no valid depth: every pixel is invalid (too "
+                                  "near, too far or no return); check the camera's pose and range")
+        P = P[crop_mask(P, lo, hi) & finite]
+        n_cropped = len(P)
+        timings["crop"] = (clock() - t) * 1e3
+    else:
+        n_in = n_cropped if points_in is None else int(points_in)
+        if n_in == 0:
+            raise PerceptionError("the frame has no valid depth: every pixel is invalid (too "
+                                  "near, too far or no return); check the camera's pose and range")
+    if n_cropped < 3:
+        raise PerceptionError(f"no points inside the room: {n_in} valid points, {n_cropped} "
+                              f"inside the crop box {lo.round(3).tolist()} - "
+                              f"{hi.round(3).tolist()}; check room_bounds and the camera's pose")
+    t = clock()
+    cloud = voxel_grid(P, config.voxel_size, lo, hi - lo, config.min_points_per_voxel)
+    V = cloud.points
     timings["voxel"] = (clock() - t) * 1e3
-    if len(V) < max(config.normal_neighbours, 3):
-        raise PerceptionError(f"too few voxels ({len(V)}) for normals of "
-                              f"{config.normal_neighbours} neighbours; lower voxel_size")
+    if len(V) < 3:
+        raise PerceptionError(f"too few voxels ({len(V)}) for normals and a plane: {n_cropped} "
+                              f"points in the room, min_points_per_voxel "
+                              f"{config.min_points_per_voxel}; lower voxel_size or "
+                              "min_points_per_voxel")
     t = clock()
     far_above = np.array([0.0, 0.0, 1e6])
     vp = far_above if viewpoint_W is None else np.asarray(viewpoint_W, dtype=float)
-    tree = cKDTree(V)
-    N = estimate_normals(V, config.normal_neighbours, vp, tree)
+    block = block_neighbours(cloud, config.normal_reach)
+    N, V_smooth = estimate_normals(cloud, vp, config.normal_reach, block, return_projected=True)
     timings["normals"] = (clock() - t) * 1e3
     t = clock()
     if viewpoint_W is None:
@@ -289,28 +458,38 @@ def run_pipeline(points_W, config: PipelineConfig,
         r2 = np.einsum("ni,ni->n", V - vp, V - vp)
         threshold = config.floor_threshold + config.floor_threshold_range2 * r2
     rng = np.random.default_rng(config.seed)
-    floor, floor_mask = ransac_floor(V, N, threshold, config, rng)
+    floor, floor_mask = ransac_floor(V, N, threshold, config, rng, cloud.counts)
     timings["floor"] = (clock() - t) * 1e3
     t = clock()
     height = floor.signed_distance(V) * (1.0 if floor.normal[2] >= 0 else -1.0)
     labels = np.full(len(V), REJECTED, dtype=np.int8)
     labels[floor_mask] = FLOOR
-    candidates = np.flatnonzero(~floor_mask & (height > threshold))
+    walls = wall_points(V, N, config)
+    labels[walls & ~floor_mask] = WALL
+    candidates = np.flatnonzero(~floor_mask & ~walls & (height > threshold))
     clusters = euclidean_clusters(V[candidates], config.cluster_tolerance,
                                   config.min_cluster_size, config.max_cluster_size)
     timings["cluster"] = (clock() - t) * 1e3
     t = clock()
-    kept = []
+    kept, fit_points = [], []
     dropped_low = 0
-    for c in clusters:
+    member = np.full(len(V) + 1, -1, dtype=np.int64)      # index len(V): block's empty slot
+    for c_index, c in enumerate(clusters):
+        member[candidates[c]] = c_index
+    for c_index, c in enumerate(clusters):
         idx = candidates[c]
         if height[idx].max() < config.min_obstacle_height:
             dropped_low += 1
             continue
+        # Box fit on the points with enough neighbours of their own cluster in their block:
+        # a lone voxel at a cluster's rim is a noise outlier and would stretch the box.
+        support = np.count_nonzero(member[block[:, idx]] == c_index, axis=0) - 1
+        core = idx[support >= config.min_box_support]
         kept.append(idx)
-    boxes = [fit_box(V[idx], floor, "") for idx in kept]
-    order = sorted(range(len(boxes)), key=lambda k: (round(boxes[k].center[0], 6),
-                                                     round(boxes[k].center[1], 6)))
+        fit_points.append(core if len(core) >= 3 else idx)
+    boxes = [fit_box(V_smooth[idx], floor, "", config.top_percentile) for idx in fit_points]
+    order = sorted(range(len(boxes)), key=lambda k: (round(float(boxes[k].center[0]), 6),
+                                                     round(float(boxes[k].center[1]), 6)))
     cluster_of = np.full(len(V), -1, dtype=np.int64)
     obstacles = []
     for rank, k in enumerate(order):
@@ -321,11 +500,10 @@ def run_pipeline(points_W, config: PipelineConfig,
     env = Environment(floor=floor, obstacles=tuple(obstacles), bounds=(b[0], b[1], b[2], b[3]))
     timings["boxes"] = (clock() - t) * 1e3
     stats = {
-        "points_in": n_in, "points_cropped": len(P), "voxels": len(V),
+        "points_in": n_in, "points_cropped": n_cropped, "voxels": len(V),
         "floor_inliers": floor.inliers, "floor_fraction": floor.inliers / len(V),
         "obstacle_candidates": len(candidates), "clusters": len(clusters),
         "clusters_kept": len(kept), "clusters_dropped_low": dropped_low,
-        "clusters_dropped_small": None,
     }
     return PipelineResult(env, V, N, labels, cluster_of, timings, stats)
 

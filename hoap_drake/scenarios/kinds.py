@@ -10,7 +10,8 @@ schema and writes the outputs DESIGN.md lists. A kind's module provides:
 - ``run(config, name, out_dir, *, seed=None, duration=None, quiet=True, record=None) -> dict``:
   runs it and writes ``summary.json`` (with ``scenario``, ``seed``, ``success``, ``failure``,
   ``metrics``), ``plots/*.png``, ``logs.npz`` and, where there is something to show,
-  ``recording.html``; returns the summary.
+  ``recording.html``; returns the summary;
+- optionally ``build_diagram(config) -> Diagram``, for `hoap-drake diagram`.
 """
 
 import importlib
@@ -29,10 +30,21 @@ KINDS = {
 }
 
 
+class _TagTolerantLoader(yaml.SafeLoader):
+    """A safe loader that reads Drake's YAML tags (``!Rpy``, ``!UniformDiscrete``...) as plain
+    values: only the top-level ``kind`` matters here."""
+
+
+_TagTolerantLoader.add_multi_constructor(
+    "!", lambda loader, suffix, node: (loader.construct_mapping(node) if isinstance(node, yaml.MappingNode)
+                                        else loader.construct_sequence(node) if isinstance(node, yaml.SequenceNode)
+                                        else loader.construct_scalar(node)))
+
+
 def scenario_kind(path: Path) -> str:
     """The file's ``kind`` (``robot`` when it has none)."""
     try:
-        data = yaml.safe_load(Path(path).read_text())
+        data = yaml.load(Path(path).read_text(), Loader=_TagTolerantLoader)
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: not valid YAML: {' '.join(str(e).split())}") from e
     except OSError as e:

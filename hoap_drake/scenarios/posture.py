@@ -81,19 +81,27 @@ def desired_posture_trajectory(scenario: Scenario, joint_names: list[str]) -> Pi
     return PiecewisePolynomial.CubicHermite(np.array(times), samples, np.zeros_like(samples))
 
 
+def AddPlantFromDirectives(builder: DiagramBuilder, plant_config, directives):
+    """Adds a plant and scene graph (`plant_config`), loads the model `directives` (with the
+    ``hoap_drake`` package registered) and finalizes the plant. Returns (plant, scene_graph)."""
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    parser = Parser(plant)
+    RegisterHoap3Package(parser)
+    try:
+        ProcessModelDirectives(ModelDirectives(directives=directives), plant, parser)
+    except (RuntimeError, ValueError) as e:
+        raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
+    plant.Finalize()
+    return plant, scene_graph
+
+
 def AddScenarioPlant(builder: DiagramBuilder, scenario: Scenario):
     """Adds the scenario's plant and scene graph, loads its directives and finalizes the plant.
 
     Returns (plant, scene_graph, robot model instance).
     """
-    plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
-    parser = Parser(plant)
-    RegisterHoap3Package(parser)
-    try:
-        ProcessModelDirectives(ModelDirectives(directives=scenario.directives), plant, parser)
-    except (RuntimeError, ValueError) as e:
-        raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
-    plant.Finalize()
+    plant, scene_graph = AddPlantFromDirectives(builder, scenario.plant_config,
+                                                scenario.directives)
     return plant, scene_graph, plant.GetModelInstanceByName(scenario.robot.model_instance)
 
 

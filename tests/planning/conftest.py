@@ -1,0 +1,19 @@
+"""The shipped perception room for the planning tests: its true boxes and what one frame sees."""
+
+import dataclasses
+
+import pytest
+
+from hoap_drake.perception import scenario as perception
+from hoap_drake.scenarios.config import SIMS_DIR
+
+
+@pytest.fixture(scope="session")
+def shipped():
+    """(scenario, perceived environment of one frame, environment of the true boxes)."""
+    s = perception.load(SIMS_DIR / "perception.yaml")
+    s.simulation_duration = 0.0
+    s.record = False
+    h, root, truth = perception.simulate_frames(s)
+    perceived = h.front_end.results[-1].environment
+    return s, perceived, dataclasses.replace(perceived, obstacles=tuple(truth))
