@@ -49,6 +49,7 @@ __all__ = [
     "FopidGains",
     "check_gain_matrix",
     "check_controller_order",
+    "rational_approximation",
     "operator_state_space",
     "controller_state_space",
     "incremental_form",
@@ -210,6 +211,24 @@ def _integer_operator_zpk(alpha: float, w_hi: float) -> scipy.signal.ZerosPolesG
 
 
 @functools.lru_cache(maxsize=4096)
+def _approximation_cached(alpha: float, method: str, config_key: tuple, checked: bool):
+    cfg = ApproximationConfig(*config_key)
+    limits = ((cfg.max_magnitude_db, cfg.max_phase_deg) if checked else (math.inf, math.inf))
+    return fr.approximate(alpha, cfg.w_lo, cfg.w_hi, cfg.order, method=method,
+                          max_magnitude_db=limits[0], max_phase_deg=limits[1],
+                          margin_decades=cfg.margin_decades)
+
+
+def rational_approximation(alpha: float, approximation: ApproximationConfig,
+                           method: str | None = None, *, checked: bool = True) -> fr.Approximation:
+    """The (cached) continuous approximation of ``s^alpha`` with ``approximation``'s band and
+    order, by ``method`` (default: the config's; ``oustaloup`` or ``fit``). ``checked=False``
+    skips the refusal thresholds (for reports and plots of poor approximations)."""
+    return _approximation_cached(float(alpha), method or approximation.method,
+                                 approximation.key(), checked)
+
+
+@functools.lru_cache(maxsize=4096)
 def _operator_cached(alpha: float, config_key: tuple, dt: float) -> fr.DiscreteStateSpace:
     cfg = ApproximationConfig(*config_key)
     if abs(alpha) == 1.0:
@@ -217,9 +236,7 @@ def _operator_cached(alpha: float, config_key: tuple, dt: float) -> fr.DiscreteS
         return fr.zpk_to_cascade(fr.tustin(zpk, dt, prewarp=cfg.prewarp))
     if cfg.method == "gl":
         return fr.gl_fir_state_space(alpha, dt, cfg.gl_taps)
-    approx = fr.approximate(alpha, cfg.w_lo, cfg.w_hi, cfg.order,
-                            method=cfg.method, max_magnitude_db=cfg.max_magnitude_db,
-                            max_phase_deg=cfg.max_phase_deg, margin_decades=cfg.margin_decades)
+    approx = _approximation_cached(alpha, cfg.method, config_key, True)
     return fr.zpk_to_cascade(fr.tustin(approx.zpk, dt, prewarp=cfg.prewarp))
 
 

@@ -296,8 +296,15 @@ def fit_frequency_response(alpha: float, w_lo: float, w_hi: float, order: int = 
         j = np.concatenate([np.ones((w.size, 1), dtype=complex), jz, jp], axis=1)
         return np.concatenate([j.real, j.imag], axis=0)
 
-    result = scipy.optimize.least_squares(residual, theta0, jac=jacobian, method="lm",
-                                          xtol=1e-12, ftol=1e-12, max_nfev=2000)
+    # Zeros and poles stay within 3 decades of the band (beyond, a pair barely matters and an
+    # unbounded step can overflow exp when alpha nears +-1 and pairs almost cancel).
+    lo_b, hi_b = math.log(lo) - 3 * math.log(10), math.log(hi) + 3 * math.log(10)
+    lower = np.concatenate([[-np.inf], np.full(2 * n, lo_b)])
+    upper = np.concatenate([[np.inf], np.full(2 * n, hi_b)])
+    theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
+    result = scipy.optimize.least_squares(residual, theta0, jac=jacobian, method="trf",
+                                          bounds=(lower, upper), xtol=1e-12, ftol=1e-12,
+                                          gtol=1e-12, max_nfev=2000)
     if not result.success or not np.all(np.isfinite(result.x)):
         raise ModelError(
             f"fit_frequency_response(alpha={a}, [{lo:g}, {hi:g}] rad/s, order {n}): the "

@@ -21,9 +21,14 @@ PD and the initial state
 ------------------------
 ``tau = Kp (q_d - q) + Kd (qd_d - qd)`` per absolute link angle, in the generalised-force
 reading of eq. 2.34 that ``TriplePendulumPlant`` takes (the thesis' "simulate system using Kp,
-Kd", no feed-forward). The thesis gives no gains; ``DEFAULT_KP = (100, 100, 50)`` N m/rad and
-``DEFAULT_KD = (10, 10, 5)`` N m s/rad keep the seated sag under 5 degrees (knee: 9 N m / 100)
-with a damping ratio near 0.9 on the thigh. The chain starts at rest in the PD's *static
+Kd", no feed-forward). The thesis gives no gains; ``DEFAULT_KP = (100, 100, 50)`` N m/rad keep
+the seated sag under 6 degrees (knee: about 9.6 N m / 100), and ``DEFAULT_KD = (5, 5, 5)`` N m
+s/rad (HOAP-3's own leg kd, ``robot.joints``) damp every closed-loop mode with a ratio of at
+least 0.4 at the seated, middle and standing postures. The damping is also what bounds the
+step: the light shank (m1 = 0.5 kg) makes one mode stiff and overdamped, ``lambda ~ -Kd /
+I_eff``, worst with straight knees (-1111 /s at q = 0 with kd = 10, beyond RK4's reach at 5
+ms); with kd = 5 the worst over the via-point search box is -554 /s and RK4's amplification at
+``dt = 5 ms`` stays below 0.98 everywhere in that box (checked in the tests). The chain starts at rest in the PD's *static
 equilibrium* for the seated target, ``Kp (q_seated - q) = G(q)`` (solved by Newton's method):
 the chair is not modelled, so the chain starts holding its static torques, the thesis'
 "continuous boundary conditions (starting from static torques needed to keep balance)".
@@ -35,8 +40,10 @@ Classical fixed-step Runge-Kutta 4 on the state ``(q, qd)`` of all candidates at
 trajectory is evaluated at the half steps in one pass before the loop. Outputs ``q, qd, qdd``
 and the PD torque every ``output_every`` steps. The check against Drake (``simulate_with_drake``:
 ``TriplePendulumPlant`` + ``PidController`` + ``TrajectorySource`` in a Diagram, Drake's
-error-controlled RK5 at 1e-12) agrees to 1e-6 in the states at ``dt = 1 ms`` (tests); the DE
-fitness uses ``dt = 5 ms`` (the difference in reward against 1 ms is reported by the tests).
+error-controlled RK5 at 1e-12) agrees to 1e-6 in the states at ``dt = 1 ms`` (tests). The DE
+fitness uses ``dt = 5 ms`` for speed; its own discretisation error against Drake is measured in
+the tests too (angles within 1e-6 rad, velocities within about 1e-4 rad/s, the largest with
+nearly straight knees, where the stiff mode sits).
 """
 
 from __future__ import annotations
@@ -63,7 +70,7 @@ __all__ = [
 ]
 
 DEFAULT_KP = (100.0, 100.0, 50.0)
-DEFAULT_KD = (10.0, 10.0, 5.0)
+DEFAULT_KD = (5.0, 5.0, 5.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -323,19 +330,19 @@ def simulate_pd(q_seated, q_via, q_standing, *, params: TriplePendulumParams = H
     qd_all = np.ascontiguousarray(qd_all.transpose(1, 0, 2))
     vd_all = np.ascontiguousarray(vd_all.transpose(1, 0, 2))
 
-    def record(j, q, v):
-        tau = kp * (qd_all[2 * j * every] - q) + kd * (vd_all[2 * j * every] - v)
+    def record(j, q, v, tau, acc):
         out_q[:, j] = q
         out_v[:, j] = v
         out_tau[:, j] = tau
-        out_a[:, j] = accel(q, v, tau)
+        out_a[:, j] = acc
 
-    record(0, q, v)
     h = dt
+    tau = kp * (qd_all[0] - q) + kd * (vd_all[0] - v)
+    k1v = accel(q, v, tau)
+    record(0, q, v, tau, k1v)
     for i in range(n):
-        a0, am, a1 = qd_all[2 * i], qd_all[2 * i + 1], qd_all[2 * i + 2]
-        b0, bm, b1 = vd_all[2 * i], vd_all[2 * i + 1], vd_all[2 * i + 2]
-        k1v = accel(q, v, kp * (a0 - q) + kd * (b0 - v))
+        am, a1 = qd_all[2 * i + 1], qd_all[2 * i + 2]
+        bm, b1 = vd_all[2 * i + 1], vd_all[2 * i + 2]
         k1q = v
         q2 = q + 0.5 * h * k1q
         v2 = v + 0.5 * h * k1v
@@ -351,8 +358,11 @@ def simulate_pd(q_seated, q_via, q_standing, *, params: TriplePendulumParams = H
         k4q = v4
         q = q + (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
         v = v + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        # The next step's first stage is the state's acceleration: recorded as qdd.
+        tau = kp * (a1 - q) + kd * (b1 - v)
+        k1v = accel(q, v, tau)
         if (i + 1) % every == 0:
-            record((i + 1) // every, q, v)
+            record((i + 1) // every, q, v, tau, k1v)
     l = np.asarray(params.lengths)
     m = np.asarray(params.masses)
     zmp = chain_zmp(l, m, out_q, out_v, out_a, params.gravity)

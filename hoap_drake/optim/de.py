@@ -507,6 +507,8 @@ def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeRe
         X = np.atleast_2d(np.asarray(Xt, dtype=float).T) if np.ndim(Xt) == 2 else \
             np.asarray(Xt, dtype=float)[None, :]
         evaluations[0] += X.shape[0]
+        if X.shape[0] == 0:  # scipy asks for the costs of an empty feasible subset
+            return np.empty(0)
         total = np.zeros(X.shape[0])
         for _, fn in costs:
             total = total + fn(X)
@@ -514,9 +516,11 @@ def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeRe
 
     scipy_constraints = []
     for name, g, lb, ub in constraints:
-        def fun(Xt, g=g):
+        def fun(Xt, g=g, lb=lb):
             X = np.asarray(Xt, dtype=float)
             X = X.T if X.ndim == 2 else X[None, :]
+            if X.shape[0] == 0:
+                return np.empty((lb.size, 0))
             out = g(X)  # (S, m)
             out = np.where(np.isnan(out), np.inf, out)
             return out.T if np.ndim(Xt) == 2 else out[0]
