@@ -27,7 +27,8 @@ from hoap_drake.errors import ConfigError, HoapDrakeError
 MAIN_SCENARIO = "walk"
 
 #: Chapter packages that add subcommands (`add_subcommands(subparsers)`).
-COMMAND_MODULES = ("hoap_drake.perception.commands",)
+COMMAND_MODULES = ("hoap_drake.learning.commands", "hoap_drake.control.commands",
+                   "hoap_drake.perception.commands")
 
 
 def _cmd_run(args) -> int:

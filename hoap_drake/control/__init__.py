@@ -6,8 +6,13 @@
   (`FractionalPidController`);
 - `scheduling`: linearisations of the triple pendulum (Drake `Linearize`) over regions of a
   stand-up, and the bumpless gain-scheduled controller;
+- `reference`: the 6 s stand-up reference from the HOAP-3 recording;
 - `closed_loop`: vectorised numpy simulations of the loops (what the tuner evaluates);
+- `pendulum_loop`: the triple pendulum under the scheduled controller in Drake, and the
+  stability criterion;
 - `tuning`: Differential Evolution of the gains per region;
 - `experiment`: the `fractional` scenario kind (robustness to model mismatch, sweep, plots);
-- `full_robot`: the controller on HOAP-3's MultibodyPlant.
+- `full_robot`: the controller on HOAP-3's MultibodyPlant;
+- `parallel`: the pluggable map (serial, process pool, or any distributed executor's map);
+- `commands`, `bench`: CLI subcommands and benchmarks.
 """

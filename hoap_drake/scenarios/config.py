@@ -100,9 +100,12 @@ class StandupConfig:
     """Standing up from a chair (thesis ch. 3): which 3-link trajectory HOAP-3 tracks.
 
     Attributes:
-      trajectory: ``recording`` (the real HOAP-3's own stand-up, ../shared/data/hoap3-standup).
+      trajectory: ``recording`` (the real HOAP-3's own stand-up, ../shared/data/hoap3-standup),
+        ``imitation`` or ``innovation`` (learned from the human reward template, thesis ch. 3).
       recording_dir: the recording's folder; empty: the shared one
         (`hoap_drake.robot.recording.shared_standup_dir`).
+      learned_dir: a `hoap-drake standup learn` output for imitation / innovation; empty: learn
+        them at build time from the synthetic demonstrations of the scenario's seed.
       start_hold: seconds seated before the motion starts.
       end_hold: seconds standing after it ends.
       cutoff_hz: the smoothing of the recorded angles (`smooth_derivatives`).
@@ -110,6 +113,7 @@ class StandupConfig:
 
     trajectory: str = "recording"
     recording_dir: str = ""
+    learned_dir: str = ""
     start_hold: float = 1.0
     end_hold: float = 3.0
     cutoff_hz: float = 5.0
@@ -209,8 +213,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
         raise ConfigError(f"{where}: a scenario is a walk or a stand-up, not both")
     if s.standup is not None:
         u = s.standup
-        if u.trajectory not in ("recording",):
-            raise ConfigError(f"{where}: standup.trajectory {u.trajectory!r} must be 'recording'")
+        if u.trajectory not in ("recording", "imitation", "innovation"):
+            raise ConfigError(f"{where}: standup.trajectory {u.trajectory!r} must be "
+                              "'recording', 'imitation' or 'innovation'")
         if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
             raise ConfigError(f"{where}: standup.start_hold and end_hold must be >= 0 s and "
                               "cutoff_hz > 0")

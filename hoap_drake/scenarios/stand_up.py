@@ -7,7 +7,11 @@ the floor are real contacts: the pelvis' underside rests on the seat until the m
 
 The trajectory sources (`StandupConfig.trajectory`):
 - ``recording``: the real HOAP-3's own hand-planned stand-up (../shared/data/hoap3-standup),
-  smoothed by `smooth_derivatives`.
+  smoothed by `smooth_derivatives`;
+- ``imitation`` / ``innovation``: the robot's stand-up learned from the human reward template
+  (thesis algorithms 2, 3; `hoap_drake.learning.standup.standup_trajectories`), read from a
+  `hoap-drake standup learn` output (`standup.learned_dir`) or learned at build time from the
+  synthetic demonstrations of the scenario's seed (about 20 s).
 
 Metrics (besides the posture metrics; `standup_metrics`):
 - ``stood_up``: at the end the trunk frame is within 10 mm of the `standing`-like height of the
@@ -19,7 +23,11 @@ Metrics (besides the posture metrics; `standup_metrics`):
 - ``model_zmp_vs_cop_mae_m``: after seat-off, the 3-link model's ZMP of the commanded trajectory
   (thesis eq. 2.55, `HOAP3_TRIPLE_PENDULUM`) against the simulated CoP (x, from the ankles), and
   ``recorded_zmp_vs_cop_mae_m``: the real robot's measured ZMP against the simulated CoP (the
-  thesis' fig. 3.13 compares model and robot).
+  thesis' fig. 3.13 compares model and robot);
+- ``reward_mean_commanded``: the mean reward (eq. 3.26, the robot's reward spec of the learning)
+  of the commanded 3-link motion over the motion, and ``reward_mean_simulated``: the same reward
+  of the simulated HOAP-3, from its measured CoP and the 3-link torques of its own sagittal
+  angles (shank, thigh, trunk, measured in the simulation).
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from hoap_drake.robot.hoap3 import TRUNK_BODY, actuated_joints, posture, sagittal_posture
+from hoap_drake.learning.rewards import reward_profile
 from hoap_drake.robot.recording import load_hoap3_standup, smooth_derivatives
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_zmp
 from hoap_drake.scenarios.config import Scenario
@@ -56,11 +65,17 @@ class StandupHandles:
     recorded_zmp: np.ndarray | None  # (K,) m from the ankle, the real robot's, when recorded
 
 
-def standup_trajectory(config) -> tuple[np.ndarray, ...]:
-    """(t, q, qd, qdd, recorded_zmp) of the configured source, t from 0 (motion start)."""
-    rec = load_hoap3_standup(config.recording_dir or None)
-    q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=config.cutoff_hz)
-    return rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured
+def standup_trajectory(config, seed: int = 0) -> tuple[np.ndarray, ...]:
+    """(t, q, qd, qdd, recorded_zmp or None) of the configured source, t from 0 (motion start)."""
+    if config.trajectory == "recording":
+        rec = load_hoap3_standup(config.recording_dir or None)
+        q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=config.cutoff_hz)
+        return rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured
+    from hoap_drake.learning.standup import standup_trajectories
+
+    t, q = standup_trajectories(config.learned_dir or None, seed=seed)[config.trajectory]
+    qd = np.gradient(q, t, axis=0)
+    return t, q, qd, np.gradient(qd, t, axis=0), None
 
 
 def joint_trajectory(names: list[str], t: np.ndarray, q3: np.ndarray, hold: float,
@@ -87,7 +102,7 @@ def BuildStandupDiagram(scenario: Scenario, meshcat=None):
     plant, scene_graph, model = AddScenarioPlant(builder, scenario)
     joints = actuated_joints(plant, model)
     names = [j.name() for j in joints]
-    t, q, qd, qdd, zmp = standup_trajectory(cfg)
+    t, q, qd, qdd, zmp = standup_trajectory(cfg, scenario.random_seed)
     traj = joint_trajectory(names, t, q, cfg.start_hold, cfg.end_hold)
     source = builder.AddSystem(TrajectorySource(traj))
     source.set_name("hoap3.standup_source")
@@ -106,7 +121,7 @@ def BuildStandupDiagram(scenario: Scenario, meshcat=None):
 
 def standup_duration(scenario: Scenario) -> float:
     """The motion's end plus the holds, s."""
-    t = standup_trajectory(scenario.standup)[0]
+    t = standup_trajectory(scenario.standup, scenario.random_seed)[0]
     return scenario.standup.start_hold + t[-1] + scenario.standup.end_hold
 
 
@@ -157,6 +172,46 @@ def standup_metrics(handles, logs: dict) -> dict:
             if s.recorded_zmp is not None else None)
     else:
         out["model_zmp_vs_cop_mae_m"] = out["recorded_zmp_vs_cop_mae_m"] = None
+    out.update(_reward_means(handles, logs))
+    return out
+
+
+def _reward_means(handles, logs) -> dict:
+    """The learning's reward (eq. 3.26) of the commanded and of the simulated motion."""
+    from hoap_drake.learning.problems import RobotStandup
+    from hoap_drake.robot.reduced import triple_pendulum_inverse_dynamics
+
+    s = handles.standup
+    spec = RobotStandup().reward_spec()
+    model_zmp = triple_pendulum_zmp(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
+    tau = triple_pendulum_inverse_dynamics(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
+    commanded = float(reward_profile(spec, s.t - s.t[0], model_zmp, tau).mean)
+    t = logs["t"]
+    window = (t >= s.t[0]) & (t <= s.t[-1])
+    q_sim = _sagittal_angles(handles, logs["state"][window])
+    q_sim, qd_sim, qdd_sim = smooth_derivatives(t[window], q_sim, cutoff_hz=5.0)
+    tau_sim = triple_pendulum_inverse_dynamics(HOAP3_TRIPLE_PENDULUM, q_sim, qd_sim, qdd_sim)
+    cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
+    # Seated, the floor's CoP is the feet's only; the reward's ZMP weight starts near zero there.
+    cop_x = np.nan_to_num(cop_x, nan=0.0)
+    simulated = float(reward_profile(spec, t[window] - s.t[0], cop_x, tau_sim).mean)
+    return {"reward_mean_commanded": commanded, "reward_mean_simulated": simulated}
+
+
+def _sagittal_angles(handles, states) -> np.ndarray:
+    """The right leg's shank and thigh and the trunk's angles from the vertical, (K, 3) rad."""
+    plant, model = handles.plant, handles.model
+    context = plant.CreateDefaultContext()
+    bodies = [plant.GetBodyByName(n, model) for n in ("RLEG_LINK6", "RLEG_LINK4", "RLEG_LINK3")]
+    trunk = plant.GetBodyByName(TRUNK_BODY, model)
+    out = np.empty((len(states), 3))
+    for k, x in enumerate(states):
+        plant.SetPositionsAndVelocities(context, x)
+        ankle, knee, hip = (plant.EvalBodyPoseInWorld(context, b).translation() for b in bodies)
+        R = plant.EvalBodyPoseInWorld(context, trunk).rotation().matrix()
+        out[k] = (math.atan2(knee[0] - ankle[0], knee[2] - ankle[2]),
+                  math.atan2(hip[0] - knee[0], hip[2] - knee[2]),
+                  math.atan2(R[0, 2], R[2, 2]))
     return out
 
 

@@ -7,7 +7,7 @@ from hoap_drake.robot.recording import shared_standup_dir
 from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 from hoap_drake.scenarios.runner import run_scenario
 
-pytestmark = pytest.mark.skipif(
+needs_recording = pytest.mark.skipif(
     not (shared_standup_dir() / "levantate_sinRs.csv").is_file(),
     reason=f"the real stand-up recording is not in {shared_standup_dir()} "
            "(set HOAP_DRAKE_STANDUP_DIR to its folder)")
@@ -21,6 +21,7 @@ def stand_up(tmp_path_factory):
     return summary, dict(np.load(out / "logs.npz"))
 
 
+@needs_recording
 def test_starts_seated_on_the_chair(stand_up):
     summary, logs = stand_up
     mg = summary["metrics"]["total_mass_kg"] * 9.81
@@ -31,6 +32,7 @@ def test_starts_seated_on_the_chair(stand_up):
     assert np.allclose((seat + logs["normal_force"][early, 0]) / mg, 1.0, atol=0.02)
 
 
+@needs_recording
 def test_stands_up_and_ends_standing(stand_up):
     summary, logs = stand_up
     m = summary["metrics"]
@@ -42,6 +44,7 @@ def test_stands_up_and_ends_standing(stand_up):
     assert logs["other_normal_force"][-1, 0] == pytest.approx(0.0, abs=1e-6)
 
 
+@needs_recording
 def test_cop_inside_and_torques_under_peaks_after_seat_off(stand_up):
     m = stand_up[0]["metrics"]
     assert m["cop_margin_min_after_seat_off_m"] > 0.0
@@ -50,3 +53,22 @@ def test_cop_inside_and_torques_under_peaks_after_seat_off(stand_up):
     # reported; the full model's CoP sits within a few centimetres of either.
     assert m["model_zmp_vs_cop_mae_m"] < 0.03
     assert m["recorded_zmp_vs_cop_mae_m"] < 0.03
+
+
+@pytest.fixture(scope="module")
+def imitation(tmp_path_factory):
+    """The imitation trajectory learned (at build time) from the synthetic demonstrations."""
+    out = tmp_path_factory.mktemp("stand_up_imitation")
+    scenario = load_scenario(shipped_scenarios()["stand_up_imitation"])
+    return run_scenario(scenario, "stand_up_imitation", out, record=False)
+
+
+def test_the_learned_imitation_stands_hoap3_up(imitation):
+    m = imitation["metrics"]
+    assert imitation["success"], imitation["failure"]
+    assert m["stood_up"]
+    assert m["cop_margin_min_after_seat_off_m"] > 0.0
+    assert m["peak_torque_ratio_max"] < 1.0
+    # The reward of eq. 3.26, on the 3-link model of the command and on the simulated robot.
+    assert 0.0 < m["reward_mean_commanded"] < 1.0
+    assert 0.0 < m["reward_mean_simulated"] < 1.0

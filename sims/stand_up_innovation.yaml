@@ -1,0 +1,43 @@
+# HOAP-3 stands up from a chair along the trajectory it learned from the human reward template
+# (thesis ch. 3: here the innovation), mapped from its 3-link angles to both legs and the waist,
+# tracked under in-plant PD with real contact with the seat and the floor.
+description: "HOAP-3 stands up from a chair along its learned innovation trajectory (thesis ch. 3), under PD"
+random_seed: 0
+simulation_duration: 7.0
+plant_config:
+  time_step: 0.001
+  discrete_contact_approximation: sap
+  contact_model: hydroelastic_with_fallback
+directives:
+- add_model:
+    name: hoap3
+    file: package://hoap_drake/hoap3.urdf
+- add_model:
+    name: floor
+    file: package://hoap_drake/floor.sdf
+- add_weld:
+    parent: world
+    child: floor::floor
+- add_model:
+    name: chair
+    file: package://hoap_drake/standup_chair.sdf
+# The seat's front edge 15 mm behind the ankles (the soles' midpoint is the origin).
+- add_weld:
+    parent: world
+    child: chair::chair
+    X_PC:
+      translation: [-0.015, 0.0, 0.0]
+visualization:
+  publish_period: 0.03125
+  publish_contacts: true
+log_period: 0.01
+robot:
+  model_instance: hoap3
+  initial_posture: seated
+  initial_joint_noise: 0.0
+ground_model: floor
+standup:
+  trajectory: innovation
+  start_hold: 1.0
+  end_hold: 3.0
+  cutoff_hz: 5.0
