@@ -14,10 +14,12 @@ from typing import Any, Callable
 import numpy as np
 
 
-def _atomic(path: Path, write: Callable[[str], None]) -> Path:
+def write_atomic(path: Path, write: Callable[[str], None], *, suffix: str = ".tmp") -> Path:
+    """Calls `write(tmp)` to write a temporary file beside `path` (named with `suffix`, for
+    writers that go by the extension), then renames it to `path`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     os.close(fd)
     try:
         write(tmp)
@@ -34,7 +36,7 @@ def write_text_atomic(path: Path, text: str) -> Path:
     def write(tmp):
         with open(tmp, "w", encoding="utf-8") as f:
             f.write(text)
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def write_json_atomic(path: Path, data: Any) -> Path:
@@ -47,13 +49,30 @@ def write_npz_atomic(path: Path, **arrays: np.ndarray) -> Path:
     def write(tmp):
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
-    return _atomic(path, write)
+    return write_atomic(path, write)
 
 
 def save_figure_atomic(fig, path: Path) -> Path:
     """Saves a matplotlib figure (format from the suffix) atomically."""
     fmt = Path(path).suffix.lstrip(".") or "png"
-    return _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, bbox_inches="tight"))
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=110, bbox_inches="tight"))
+
+
+def run_summary(name: str, seed: int, *, wall_time_s: float, failure: str | None,
+                metrics: dict, sim_time_s: float | None = None, plots=(), out_dir=None,
+                **extra) -> dict:
+    """The `summary.json` of a run (DESIGN.md): scenario, seed, times, realtime factor (when
+    something was simulated), success, failure, metrics, and the plots relative to `out_dir`."""
+    summary = {"scenario": name, **extra, "seed": seed}
+    if sim_time_s is not None:
+        summary["sim_time_s"] = sim_time_s
+    summary["wall_time_s"] = wall_time_s
+    if sim_time_s is not None:
+        summary["realtime_factor"] = sim_time_s / wall_time_s if wall_time_s > 0 else float("inf")
+    summary.update(success=failure is None, failure=failure, metrics=metrics)
+    if plots:
+        summary["plots"] = [str(Path(p).relative_to(out_dir)) for p in plots]
+    return summary
 
 
 def _finite(x):

@@ -41,7 +41,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
 
 from hoap_drake.control import fractional as fr
 from hoap_drake.control.closed_loop import (
@@ -68,7 +67,13 @@ from hoap_drake.control.scheduling import (
 )
 from hoap_drake.control.tuning import TuningConfig, TuningResult, region_problem, tune
 from hoap_drake.errors import ConfigError, HoapDrakeError
-from hoap_drake.io import save_figure_atomic, write_json_atomic, write_npz_atomic, write_text_atomic
+from hoap_drake.io import (
+    run_summary,
+    save_figure_atomic,
+    write_json_atomic,
+    write_npz_atomic,
+    write_text_atomic,
+)
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
 
 __all__ = [
@@ -188,17 +193,9 @@ class FractionalScenario:
 
 def load(path) -> FractionalScenario:
     """Load and check a ``kind: fractional`` file; ConfigError naming the file (and line)."""
-    from hoap_drake.scenarios.config import _locate
+    from hoap_drake.scenarios.config import load_typed_file
 
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"scenario file {path} does not exist")
-    try:
-        config = yaml_load_typed(schema=FractionalScenario, filename=str(path),
-                                 defaults=FractionalScenario(), allow_yaml_with_no_schema=False)
-    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-        message = " ".join(str(e).split())
-        raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
+    config = load_typed_file(path, FractionalScenario)
     validate(config, where=str(path))
     return config
 
@@ -543,15 +540,8 @@ def run(config: FractionalScenario, name: str, out_dir, *, seed: int | None = No
                    + "; ".join(runs[k]["nominal"].failure or "" for k in KINDS
                                if not runs[k]["nominal"].stable))
     wall = time.perf_counter() - start
-    summary = {
-        "scenario": name,
-        "kind": "fractional",
-        "seed": setup.seed,
-        "wall_time_s": wall,
-        "success": bool(nominal_ok),
-        "failure": failure,
-        "metrics": metrics,
-    }
+    summary = run_summary(name, setup.seed, wall_time_s=wall, failure=failure, metrics=metrics,
+                          kind="fractional")
     plots = out_dir / "plots"
     _plots(setup, tuned, runs, sweep, full, plots)
     _write_logs(out_dir / "logs.npz", setup, runs, full)

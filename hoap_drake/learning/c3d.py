@@ -27,13 +27,13 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from hoap_drake.io import write_atomic
 from hoap_drake.errors import DataError
 from hoap_drake.learning.markers import MARKERS, REQUIRED, MarkerMap
 
@@ -193,18 +193,7 @@ def write_c3d_markers(path: str | os.PathLike, rate: float, positions: Mapping[s
     c3d.add_parameter("POINT", "UNITS", unit)
     if subject is not None:
         c3d.add_parameter("SUBJECTS", "NAMES", [subject])
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".c3d")
-    os.close(fd)
-    try:
-        c3d.write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_atomic(Path(path), c3d.write, suffix=".c3d")
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -39,7 +39,6 @@ import typing
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.parsing import ModelDirective
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
@@ -48,7 +47,7 @@ from pydrake.systems.sensors import CameraConfig
 from pydrake.visualization import VisualizationConfig
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError
-from hoap_drake.io import write_json_atomic, write_npz_atomic, write_text_atomic
+from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
 from hoap_drake.perception.camera import AddRoomCamera, DepthNoiseConfig, camera_info
 from hoap_drake.perception.environment import (
     write_environment_json,
@@ -121,17 +120,9 @@ class PerceptionScenario:
 
 def load(path) -> PerceptionScenario:
     """The scenario file as a `PerceptionScenario`; ConfigError naming the file, line and field."""
-    from hoap_drake.scenarios.config import _locate
+    from hoap_drake.scenarios.config import load_typed_file
 
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"scenario file {path} does not exist")
-    try:
-        scenario = yaml_load_typed(schema=PerceptionScenario, filename=str(path),
-                                   defaults=PerceptionScenario(), allow_yaml_with_no_schema=False)
-    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-        message = " ".join(str(e).split())
-        raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
+    scenario = load_typed_file(path, PerceptionScenario)
     validate(scenario, str(path))
     return scenario
 
@@ -356,17 +347,8 @@ def run(config: PerceptionScenario, name: str, out_dir, *, seed=None, duration=N
         write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())
     wall = time.perf_counter() - wall0
     sim_time = root.get_time()
-    summary = {
-        "scenario": name,
-        "seed": s.random_seed,
-        "sim_time_s": sim_time,
-        "wall_time_s": wall,
-        "realtime_factor": sim_time / wall if wall > 0 else math.inf,
-        "success": failure is None,
-        "failure": failure,
-        "metrics": metrics,
-        "plots": [str(p_.relative_to(out_dir)) for p_ in plots],
-    }
+    summary = run_summary(name, s.random_seed, sim_time_s=sim_time, wall_time_s=wall,
+                          failure=failure, metrics=metrics, plots=plots, out_dir=out_dir)
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 

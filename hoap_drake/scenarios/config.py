@@ -143,18 +143,24 @@ class Scenario:
     standup: typing.Optional[StandupConfig] = None
 
 
-def load_scenario(path) -> Scenario:
-    """Loads and checks a scenario file; ConfigError (naming the file and field) if invalid."""
+def load_typed_file(path, schema):
+    """A YAML file loaded into the dataclass `schema` with Drake's typed loader (unknown keys
+    and wrong types are errors); ConfigError naming the file, the line and Drake's message."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"scenario file {path} does not exist; `hoap-drake list` shows the "
                           "shipped scenarios")
     try:
-        scenario = yaml_load_typed(schema=Scenario, filename=str(path),
-                                   defaults=Scenario(), allow_yaml_with_no_schema=False)
+        return yaml_load_typed(schema=schema, filename=str(path), defaults=schema(),
+                               allow_yaml_with_no_schema=False)
     except (RuntimeError, ValueError, TypeError, AssertionError) as e:
         message = " ".join(str(e).split())
         raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
+
+
+def load_scenario(path) -> Scenario:
+    """Loads and checks a scenario file; ConfigError (naming the file and field) if invalid."""
+    scenario = load_typed_file(path, Scenario)
     validate_scenario(scenario, where=str(path))
     return scenario
 

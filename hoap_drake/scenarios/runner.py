@@ -25,7 +25,7 @@ from pydrake.systems.framework import EventStatus
 from tqdm import tqdm
 
 from hoap_drake.errors import SimulationError
-from hoap_drake.io import write_json_atomic, write_npz_atomic, write_text_atomic
+from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
 from hoap_drake.robot.hoap3 import BASE_BODY, TRUNK_BODY, actuated_joints
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.config import Scenario
@@ -176,22 +176,13 @@ def run_scenario(scenario: Scenario, name: str, out_dir: Path, *, quiet: bool = 
                        f"(posture: {metrics['final_posture_torso_height_m']:.3f} m), tilted "
                        f"{metrics['final_torso_tilt_deg']:.1f} deg, seat-off at "
                        f"{metrics['seat_off_time_s']} s")
-    summary = {
-        "scenario": name,
-        "seed": scenario.random_seed,
-        "sim_time_s": sim_time,
-        "wall_time_s": wall,
-        "realtime_factor": sim_time / wall if wall > 0 else math.inf,
-        "success": failure is None,
-        "failure": failure,
-        "metrics": metrics,
-    }
     plots = metrics_module.posture_plots(handles, logs, out_dir / "plots")
     if handles.walk is not None:
         plots += walk_plots(handles, logs, out_dir / "plots")
     if handles.standup is not None:
         plots += standup_plots(handles, logs, out_dir / "plots")
-    summary["plots"] = [str(p.relative_to(out_dir)) for p in plots]
+    summary = run_summary(name, scenario.random_seed, sim_time_s=sim_time, wall_time_s=wall,
+                          failure=failure, metrics=metrics, plots=plots, out_dir=out_dir)
     write_npz_atomic(out_dir / "logs.npz", **logs)
     if meshcat is not None:
         write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())
