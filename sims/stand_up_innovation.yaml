@@ -1,7 +1,7 @@
 # HOAP-3 stands up from a chair along the trajectory it learned from the human reward template
 # (thesis ch. 3: here the innovation), mapped from its 3-link angles to both legs and the waist,
 # tracked under in-plant PD with real contact with the seat and the floor.
-description: "HOAP-3 stands up from a chair along its learned innovation trajectory (thesis ch. 3), under PD"
+description: "HOAP-3 stands up from a chair along its innovation, learned on its own identified 3-link model (thesis ch. 3)"
 random_seed: 0
 simulation_duration: 7.0
 plant_config:
@@ -38,6 +38,9 @@ robot:
 ground_model: floor
 standup:
   trajectory: innovation
+  # Learned on the 3-link model identified on this simulated HOAP-3 (replaying the real
+  # stand-up); on table 3.1's model (fitted to the real robot) the innovation tips it backwards.
+  learning_model: simulated
   start_hold: 1.0
   end_hold: 3.0
   cutoff_hz: 5.0

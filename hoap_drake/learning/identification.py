@@ -40,6 +40,7 @@ __all__ = [
     "IdentificationResult",
     "identification_program",
     "identify_hoap3",
+    "identify_chain",
     "zmp_fit",
 ]
 
@@ -102,28 +103,40 @@ def identify_hoap3(folder=None, *, seed: int = 0, population_size: int = 15,
                    max_generations: int = 300, torque_limit: float = 9.0,
                    progress: bool = False) -> IdentificationResult:
     """Identify the 3-link model from the recording in ``folder`` (see the module docstring)."""
+    rec = load_hoap3_standup(folder)
+    return identify_chain(rec.t, rec.q, rec.zmp_measured, seed=seed,
+                          population_size=population_size, max_generations=max_generations,
+                          torque_limit=torque_limit, progress=progress)
+
+
+def identify_chain(t, q_abs, zmp_measured, *, seed: int = 0, population_size: int = 15,
+                   max_generations: int = 300, torque_limit: float = 9.0,
+                   progress: bool = False) -> IdentificationResult:
+    """Identify the 3-link model of any sampled stand-up: absolute link angles ``q_abs``
+    (K, 3) rad at times ``t`` (K,) s, and the measured sagittal ZMP (K,) m from the ankle (the
+    real recording's, or a simulated robot's CoP). Derivatives by ``smooth_derivatives``."""
     if torque_limit <= 0:
         raise ConfigError(f"torque_limit must be positive, got {torque_limit}")
     start = time.perf_counter()
-    rec = load_hoap3_standup(folder)
-    q, qd, qdd = smooth_derivatives(rec.t, rec.q)
-    prog, x = identification_program(q, qd, qdd, rec.zmp_measured, torque_limit=torque_limit)
+    zmp_measured = np.asarray(zmp_measured, dtype=float)
+    q, qd, qdd = smooth_derivatives(t, q_abs)
+    prog, x = identification_program(q, qd, qdd, zmp_measured, torque_limit=torque_limit)
     res = solve_de(prog, DeOptions(seed=seed, population_size=population_size,
                                    max_generations=max_generations, mutation=0.8,
                                    recombination=0.8, strategy="best1exp", progress=progress,
                                    description="identification"))
     lengths, raw = res.x[:3], res.x[3:]
-    _, peak, _ = zmp_fit(lengths, raw, q, qd, qdd, rec.zmp_measured)
+    _, peak, _ = zmp_fit(lengths, raw, q, qd, qdd, zmp_measured)
     masses = raw * (torque_limit / float(peak.max()))
-    mae, peak, zmp = zmp_fit(lengths, masses, q, qd, qdd, rec.zmp_measured)
+    mae, peak, zmp = zmp_fit(lengths, masses, q, qd, qdd, zmp_measured)
     th = HOAP3_TRIPLE_PENDULUM
     th_mae, th_peak, th_zmp = zmp_fit(np.asarray(th.lengths), np.asarray(th.masses), q, qd, qdd,
-                                      rec.zmp_measured)
+                                      zmp_measured)
     return IdentificationResult(
         params=TriplePendulumParams(lengths=tuple(lengths), masses=tuple(masses)),
         raw_masses=raw, zmp_mae_m=float(mae[0]), peak_torque_nm=peak[0],
-        thesis_zmp_mae_m=float(th_mae[0]), thesis_peak_torque_nm=th_peak[0], t=rec.t,
-        zmp_measured=rec.zmp_measured, zmp_model=zmp[0], zmp_thesis=th_zmp[0],
+        thesis_zmp_mae_m=float(th_mae[0]), thesis_peak_torque_nm=th_peak[0], t=np.asarray(t),
+        zmp_measured=zmp_measured, zmp_model=zmp[0], zmp_thesis=th_zmp[0],
         de_generations=res.generations, de_evaluations=res.evaluations,
         wall_time_s=time.perf_counter() - start,
     )

@@ -62,6 +62,7 @@ from hoap_drake.learning.rtpm import DEFAULT_BINS, predict_reward, rtpm_error, t
 from hoap_drake.learning.simulation import StandupTiming, standup_spline
 from hoap_drake.learning.template import THESIS_GROUPS, HumanTemplate, group_comparison, human_template
 from hoap_drake.optim.de import DeOptions, InfeasibleProgramError, refine_with_nlp, solve_de
+from hoap_drake.robot.reduced import TriplePendulumParams
 
 __all__ = [
     "THESIS_RTPM_ERRORS",
@@ -389,20 +390,23 @@ def trajectories_from_via_points(via_points: dict, robot: RobotStandup | None = 
 
 
 @functools.lru_cache(maxsize=4)
-def _learned_via_points(seed: int, trials: int) -> tuple:
+def _learned_via_points(seed: int, trials: int, params: tuple | None = None) -> tuple:
     from hoap_drake.learning.synthetic import SyntheticConfig, write_synthetic_demonstrations
 
     with tempfile.TemporaryDirectory(prefix="hoap_standup_") as tmp:
         write_synthetic_demonstrations(tmp, SyntheticConfig(seed=seed, trials_per_participant=trials))
         demos = load_demonstrations(tmp)
+    robot = RobotStandup() if params is None else RobotStandup(
+        params=TriplePendulumParams(lengths=params[0], masses=params[1]))
     result = learn_standup(demos, LearnConfig(seed=seed, refine=False, variants=False,
-                                              hypothesis_runs=0))
+                                              hypothesis_runs=0), robot)
     return tuple(result.imitation.q_via), tuple(result.innovation.q_via)
 
 
 def standup_trajectories(learned: str | Path | None = None, *, seed: int = 0,
                          sample_period: float | None = None, which: str = "desired",
-                         trials_per_participant: int = 20) -> dict:
+                         trials_per_participant: int = 20,
+                         params: TriplePendulumParams | None = None) -> dict:
     """The robot's stand-up trajectories ``{"imitation": (t, q), "innovation": (t, q)}``.
 
     ``learned``: a folder written by ``hoap-drake standup learn`` (its ``trajectories.npz``);
@@ -410,11 +414,12 @@ def standup_trajectories(learned: str | Path | None = None, *, seed: int = 0,
     process). ``sample_period`` defaults to the learning's 10 ms. ``which="desired"`` (the
     commanded spline, what a controller should track) or ``"simulated"`` (the triple pendulum's
     PD-tracked motion at the learning's samples; ``sample_period`` must then be left at
-    None). See the module docstring for the convention.
+    None). ``params``: the robot's 3-link model to learn on when ``learned`` is None (default
+    table 3.1, `HOAP3_TRIPLE_PENDULUM`). See the module docstring for the convention.
     """
     if which not in ("desired", "simulated"):
         raise ConfigError(f"which: expected 'desired' or 'simulated', got {which!r}")
-    robot = RobotStandup()
+    robot = RobotStandup() if params is None else RobotStandup(params=params)
     if learned is not None:
         path = Path(learned) / "trajectories.npz"
         if not path.is_file():
@@ -427,7 +432,8 @@ def standup_trajectories(learned: str | Path | None = None, *, seed: int = 0,
                 raise ConfigError("sample_period: only for which='desired'")
             return {k: (data["t"], data[f"{k}_q"]) for k in via}
     else:
-        im, inn = _learned_via_points(int(seed), int(trials_per_participant))
+        key = None if params is None else (tuple(params.lengths), tuple(params.masses))
+        im, inn = _learned_via_points(int(seed), int(trials_per_participant), key)
         via = {"imitation": np.asarray(im), "innovation": np.asarray(inn)}
         if which == "simulated":
             if sample_period is not None:

@@ -106,6 +106,9 @@ class StandupConfig:
         (`hoap_drake.robot.recording.shared_standup_dir`).
       learned_dir: a `hoap-drake standup learn` output for imitation / innovation; empty: learn
         them at build time from the synthetic demonstrations of the scenario's seed.
+      learning_model: the 3-link model learned on at build time: ``table_3_1`` (fitted to the
+        real HOAP-3) or ``simulated`` (identified on this simulated HOAP-3; see
+        `hoap_drake.scenarios.stand_up.identify_simulated_hoap3`).
       start_hold: seconds seated before the motion starts.
       end_hold: seconds standing after it ends.
       cutoff_hz: the smoothing of the recorded angles (`smooth_derivatives`).
@@ -114,6 +117,7 @@ class StandupConfig:
     trajectory: str = "recording"
     recording_dir: str = ""
     learned_dir: str = ""
+    learning_model: str = "table_3_1"
     start_hold: float = 1.0
     end_hold: float = 3.0
     cutoff_hz: float = 5.0
@@ -222,6 +226,9 @@ def validate_scenario(s: Scenario, where: str) -> None:
         if u.trajectory not in ("recording", "imitation", "innovation"):
             raise ConfigError(f"{where}: standup.trajectory {u.trajectory!r} must be "
                               "'recording', 'imitation' or 'innovation'")
+        if u.learning_model not in ("table_3_1", "simulated"):
+            raise ConfigError(f"{where}: standup.learning_model {u.learning_model!r} must be "
+                              "'table_3_1' or 'simulated'")
         if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
             raise ConfigError(f"{where}: standup.start_hold and end_hold must be >= 0 s and "
                               "cutoff_hz > 0")

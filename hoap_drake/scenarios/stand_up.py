@@ -11,7 +11,11 @@ The trajectory sources (`StandupConfig.trajectory`):
 - ``imitation`` / ``innovation``: the robot's stand-up learned from the human reward template
   (thesis algorithms 2, 3; `hoap_drake.learning.standup.standup_trajectories`), read from a
   `hoap-drake standup learn` output (`standup.learned_dir`) or learned at build time from the
-  synthetic demonstrations of the scenario's seed (about 20 s).
+  synthetic demonstrations of the scenario's seed (about 20 s), on the robot's 3-link model
+  `standup.learning_model`: ``table_3_1`` (fitted to the real HOAP-3) or ``simulated`` (the
+  thesis' identification (3.4.1) applied to this simulated HOAP-3: it replays the real stand-up
+  on the chair, and the 3-link model is fitted by DE to its sagittal angles and floor CoP after
+  seat-off, `identify_simulated_hoap3`).
 
 Metrics (besides the posture metrics; `standup_metrics`):
 - ``stood_up``: at the end the trunk frame is within 10 mm of the `standing`-like height of the
@@ -21,7 +25,7 @@ Metrics (besides the posture metrics; `standup_metrics`):
 - ``final_torso_height_m``, ``final_torso_tilt_deg``;
 - ``cop_margin_min_after_seat_off_m``: the CoP's margin in the support polygon from seat-off on;
 - ``model_zmp_vs_cop_mae_m``: after seat-off, the 3-link model's ZMP of the commanded trajectory
-  (thesis eq. 2.55, `HOAP3_TRIPLE_PENDULUM`) against the simulated CoP (x, from the ankles), and
+  (thesis eq. 2.55, the 3-link model it was learned on) against the simulated CoP (x, from the ankles), and
   ``recorded_zmp_vs_cop_mae_m``: the real robot's measured ZMP against the simulated CoP (the
   thesis' fig. 3.13 compares model and robot);
 - ``reward_mean_commanded``: the mean reward (eq. 3.26, the robot's reward spec of the learning)
@@ -40,6 +44,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from hoap_drake.errors import SimulationError
 from hoap_drake.robot.hoap3 import TRUNK_BODY, actuated_joints, posture, sagittal_posture
 from hoap_drake.learning.rewards import reward_profile
 from hoap_drake.robot.recording import load_hoap3_standup, smooth_derivatives
@@ -63,19 +68,65 @@ class StandupHandles:
     qd: np.ndarray
     qdd: np.ndarray
     recorded_zmp: np.ndarray | None  # (K,) m from the ankle, the real robot's, when recorded
+    params: object = HOAP3_TRIPLE_PENDULUM  # the 3-link model the motion was learned on
 
 
-def standup_trajectory(config, seed: int = 0) -> tuple[np.ndarray, ...]:
-    """(t, q, qd, qdd, recorded_zmp or None) of the configured source, t from 0 (motion start)."""
+def standup_trajectory(scenario: Scenario) -> tuple:
+    """(t, q, qd, qdd, recorded_zmp or None, 3-link params) of the configured source, t from 0
+    (motion start)."""
+    config, seed = scenario.standup, scenario.random_seed
     if config.trajectory == "recording":
         rec = load_hoap3_standup(config.recording_dir or None)
         q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=config.cutoff_hz)
-        return rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured
+        return rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured, HOAP3_TRIPLE_PENDULUM
     from hoap_drake.learning.standup import standup_trajectories
 
-    t, q = standup_trajectories(config.learned_dir or None, seed=seed)[config.trajectory]
+    params = (identify_simulated_hoap3(scenario).params
+              if config.learning_model == "simulated" else HOAP3_TRIPLE_PENDULUM)
+    t, q = standup_trajectories(config.learned_dir or None, seed=seed,
+                                params=None if params is HOAP3_TRIPLE_PENDULUM else params,
+                                )[config.trajectory]
     qd = np.gradient(q, t, axis=0)
-    return t, q, qd, np.gradient(qd, t, axis=0), None
+    return t, q, qd, np.gradient(qd, t, axis=0), None, params
+
+
+_IDENTIFIED: dict = {}
+
+
+def identify_simulated_hoap3(scenario: Scenario):
+    """The 3-link model of the simulated HOAP-3 (thesis 3.4.1 applied to the simulation).
+
+    Replays the real recorded stand-up on the scenario's chair and robot (the ``recording``
+    source), and fits (l, m) by `hoap_drake.learning.identification.identify_chain` to the
+    simulated sagittal angles (shank, thigh, trunk, measured) and floor CoP (from the ankles)
+    between seat-off + 0.1 s and the end of the motion. Cached per process and seed.
+    """
+    import copy
+
+    from hoap_drake.learning.identification import identify_chain
+    from hoap_drake.scenarios.metrics import collect_logs
+    from hoap_drake.scenarios.runner import simulate  # the runner imports this module
+
+    key = (scenario.random_seed, scenario.standup.recording_dir)
+    if key in _IDENTIFIED:
+        return _IDENTIFIED[key]
+    replay = copy.deepcopy(scenario)
+    replay.standup.trajectory = "recording"
+    replay.simulation_duration = standup_duration(replay)
+    handles, simulator, monitor, _ = simulate(replay)
+    if monitor.failure:
+        raise SimulationError(f"identify_simulated_hoap3: the replay of the recording failed: "
+                              f"{monitor.failure}")
+    logs = collect_logs(handles, simulator.get_context())
+    t = logs["t"]
+    mg = robot_mass(handles) * GRAVITY
+    seated = np.flatnonzero(logs["other_normal_force"][:, 0] > 0.01 * mg)
+    t_off = t[seated[-1]] if seated.size else 0.0
+    window = (t >= t_off + 0.1) & (t <= handles.standup.t[-1])
+    q = _sagittal_angles(handles, logs["state"][window])
+    cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
+    _IDENTIFIED[key] = identify_chain(t[window], q, cop_x, seed=scenario.random_seed)
+    return _IDENTIFIED[key]
 
 
 def joint_trajectory(names: list[str], t: np.ndarray, q3: np.ndarray, hold: float,
@@ -102,7 +153,7 @@ def BuildStandupDiagram(scenario: Scenario, meshcat=None):
     plant, scene_graph, model = AddScenarioPlant(builder, scenario)
     joints = actuated_joints(plant, model)
     names = [j.name() for j in joints]
-    t, q, qd, qdd, zmp = standup_trajectory(cfg, scenario.random_seed)
+    t, q, qd, qdd, zmp, params = standup_trajectory(scenario)
     traj = joint_trajectory(names, t, q, cfg.start_hold, cfg.end_hold)
     source = builder.AddSystem(TrajectorySource(traj))
     source.set_name("hoap3.standup_source")
@@ -115,14 +166,21 @@ def BuildStandupDiagram(scenario: Scenario, meshcat=None):
     seated = posture("seated")
     handles = ScenarioHandles(plant, scene_graph, model, np.array([seated[n] for n in names]),
                               names, traj, loggers)
-    handles.standup = StandupHandles(cfg.start_hold + t, q, qd, qdd, zmp)
+    handles.standup = StandupHandles(cfg.start_hold + t, q, qd, qdd, zmp, params)
     return diagram, handles
 
 
 def standup_duration(scenario: Scenario) -> float:
-    """The motion's end plus the holds, s."""
-    t = standup_trajectory(scenario.standup, scenario.random_seed)[0]
-    return scenario.standup.start_hold + t[-1] + scenario.standup.end_hold
+    """The motion's end plus the holds, s (without learning anything)."""
+    cfg = scenario.standup
+    if cfg.trajectory == "recording":
+        rec = load_hoap3_standup(cfg.recording_dir or None)
+        motion = rec.t[-1] - rec.t[0]
+    else:
+        from hoap_drake.learning.simulation import StandupTiming
+
+        motion = StandupTiming().t_end
+    return cfg.start_hold + motion + cfg.end_hold
 
 
 def standup_metrics(handles, logs: dict) -> dict:
@@ -163,7 +221,7 @@ def standup_metrics(handles, logs: dict) -> dict:
     cop_x = logs["cop_W"][after, 0] - ankle_x
     in_motion = (t[after] >= s.t[0]) & (t[after] <= s.t[-1])
     if np.any(in_motion):
-        model_zmp = triple_pendulum_zmp(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
+        model_zmp = triple_pendulum_zmp(s.params, s.q, s.qd, s.qdd)
         tt = t[after][in_motion]
         out["model_zmp_vs_cop_mae_m"] = float(np.mean(np.abs(
             np.interp(tt, s.t, model_zmp) - cop_x[in_motion])))
@@ -183,14 +241,14 @@ def _reward_means(handles, logs) -> dict:
 
     s = handles.standup
     spec = RobotStandup().reward_spec()
-    model_zmp = triple_pendulum_zmp(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
-    tau = triple_pendulum_inverse_dynamics(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
+    model_zmp = triple_pendulum_zmp(s.params, s.q, s.qd, s.qdd)
+    tau = triple_pendulum_inverse_dynamics(s.params, s.q, s.qd, s.qdd)
     commanded = float(reward_profile(spec, s.t - s.t[0], model_zmp, tau).mean)
     t = logs["t"]
     window = (t >= s.t[0]) & (t <= s.t[-1])
     q_sim = _sagittal_angles(handles, logs["state"][window])
     q_sim, qd_sim, qdd_sim = smooth_derivatives(t[window], q_sim, cutoff_hz=5.0)
-    tau_sim = triple_pendulum_inverse_dynamics(HOAP3_TRIPLE_PENDULUM, q_sim, qd_sim, qdd_sim)
+    tau_sim = triple_pendulum_inverse_dynamics(s.params, q_sim, qd_sim, qdd_sim)
     cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
     # Seated, the floor's CoP is the feet's only; the reward's ZMP weight starts near zero there.
     cop_x = np.nan_to_num(cop_x, nan=0.0)
@@ -257,8 +315,8 @@ def standup_plots(handles, logs: dict, plots_dir) -> list:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ax = axes[0]
     ax.axhspan(-0.040 * 1e3, 0.068 * 1e3, color="0.92", lw=0, label="sole (heel to toe)")
-    model_zmp = triple_pendulum_zmp(HOAP3_TRIPLE_PENDULUM, s.q, s.qd, s.qdd)
-    ax.plot(s.t, model_zmp * 1e3, "C0", label="3-link model ZMP (table 3.1)")
+    model_zmp = triple_pendulum_zmp(s.params, s.q, s.qd, s.qdd)
+    ax.plot(s.t, model_zmp * 1e3, "C0", label="3-link model ZMP (the learning model)")
     if s.recorded_zmp is not None:
         ax.plot(s.t, s.recorded_zmp * 1e3, "C1", lw=0.8, label="real HOAP-3, measured ZMP")
     ax.plot(t, cop_x * 1e3, "C2", label="simulated CoP (floor)")

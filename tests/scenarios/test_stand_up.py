@@ -72,3 +72,20 @@ def test_the_learned_imitation_stands_hoap3_up(imitation):
     # The reward of eq. 3.26, on the 3-link model of the command and on the simulated robot.
     assert 0.0 < m["reward_mean_commanded"] < 1.0
     assert 0.0 < m["reward_mean_simulated"] < 1.0
+
+
+@needs_recording
+def test_the_innovation_learned_on_the_identified_model_stands_hoap3_up(tmp_path):
+    """Thesis 3.4.1 applied to the simulated robot: identify its 3-link model from the replayed
+    recording, learn the innovation on it; HOAP-3 then stands up along it."""
+    scenario = load_scenario(shipped_scenarios()["stand_up_innovation"])
+    assert scenario.standup.learning_model == "simulated"
+    summary = run_scenario(scenario, "stand_up_innovation", tmp_path, record=False)
+    m = summary["metrics"]
+    assert summary["success"], summary["failure"]
+    assert m["stood_up"]
+    assert m["cop_margin_min_after_seat_off_m"] > 0.0
+    assert m["peak_torque_ratio_max"] < 1.0
+    # The identified model predicts the simulated robot's CoP better than table 3.1 does for
+    # the recording's replay (17.7 mm there).
+    assert m["model_zmp_vs_cop_mae_m"] < 0.0177
