@@ -39,7 +39,7 @@ ground_model: floor
 standup:
   trajectory: imitation
   # Learned on table 3.1's 3-link model (fitted to the real robot); on the model identified on
-  # this simulated HOAP-3 the imitation tips it over (at 2.2 s).
+  # this simulated HOAP-3 the imitation tips it over (at 2.3 s).
   learning_model: table_3_1
   start_hold: 1.0
   end_hold: 3.0

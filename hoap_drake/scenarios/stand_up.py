@@ -28,6 +28,8 @@ Metrics (besides the posture metrics; `standup_metrics`):
   (thesis eq. 2.55, the 3-link model it was learned on) against the simulated CoP (x, from the ankles), and
   ``recorded_zmp_vs_cop_mae_m``: the real robot's measured ZMP against the simulated CoP (the
   thesis' fig. 3.13 compares model and robot);
+- ``learning_model``: with ``learning_model: simulated``, the identified lengths and masses and
+  the ZMP error of the fit, beside table 3.1's on the same data;
 - ``reward_mean_commanded``: the mean reward (eq. 3.26, the robot's reward spec of the learning)
   of the commanded 3-link motion over the motion, and ``reward_mean_simulated``: the same reward
   of the simulated HOAP-3, from its measured CoP and the 3-link torques of its own sagittal
@@ -69,6 +71,7 @@ class StandupHandles:
     qdd: np.ndarray
     recorded_zmp: np.ndarray | None  # (K,) m from the ankle, the real robot's, when recorded
     params: object = HOAP3_TRIPLE_PENDULUM  # the 3-link model the motion was learned on
+    identification: object = None  # the IdentificationResult, with learning_model: simulated
 
 
 def standup_trajectory(scenario: Scenario) -> tuple:
@@ -166,7 +169,10 @@ def BuildStandupDiagram(scenario: Scenario, meshcat=None):
     seated = posture("seated")
     handles = ScenarioHandles(plant, scene_graph, model, np.array([seated[n] for n in names]),
                               names, traj, loggers)
-    handles.standup = StandupHandles(cfg.start_hold + t, q, qd, qdd, zmp, params)
+    identification = (identify_simulated_hoap3(scenario)
+                      if cfg.trajectory != "recording" and cfg.learning_model == "simulated"
+                      else None)
+    handles.standup = StandupHandles(cfg.start_hold + t, q, qd, qdd, zmp, params, identification)
     return diagram, handles
 
 
@@ -231,6 +237,10 @@ def standup_metrics(handles, logs: dict) -> dict:
     else:
         out["model_zmp_vs_cop_mae_m"] = out["recorded_zmp_vs_cop_mae_m"] = None
     out.update(_reward_means(handles, logs))
+    ident = s.identification
+    out["learning_model"] = None if ident is None else {
+        "lengths_m": list(ident.params.lengths), "masses_kg": list(ident.params.masses),
+        "zmp_mae_m": ident.zmp_mae_m, "table_3_1_zmp_mae_m": ident.thesis_zmp_mae_m}
     return out
 
 
