@@ -1,16 +1,14 @@
 """Centre of pressure and support polygon from a MultibodyPlant's contact results.
 
-The centre of pressure (CoP) is where the resultant of the floor's contact forces on the robot
-has no moment about horizontal axes (it coincides with the ZMP of thesis eq. 2.55-2.56 when the
-floor is flat and the friction holds). We sum every contact force on the robot's bodies: the
-point-pair forces (applied at their contact points) and the hydroelastic spatial forces (applied
-at each contact surface's centroid, with their moments), and solve for the point on the floor
-plane z = h:
+- `contact_wrench_on_model`: the total contact wrench the ground applies to a model.
+- `CenterOfPressure` (Drake system; ports ``contact_results``, ``body_poses`` -> ``cop_W``,
+  ``normal_force``, ``foot_normal_forces``, ``support_margin``, ``other_normal_force``).
 
-    M_O = sum_i (p_i - O) x f_i + tau_i,   O = (0, 0, h),
-    cop_x = -M_O,y / F_z,   cop_y = M_O,x / F_z.
+The CoP sums point-pair and hydroelastic contact forces and equals the ZMP of thesis eq.
+2.55-2.56 on a flat floor with friction holding; the support polygon is the convex hull of the
+loaded soles' corners.
 
-The support polygon is the convex hull of the corners of the soles that carry load.
+Derivations and findings: docs/chapter2.md#centre-of-pressure
 """
 
 from __future__ import annotations

@@ -1,48 +1,18 @@
-"""Inverse and forward dynamics of the full multibody model: thesis section 2.1.
+"""Inverse and forward dynamics of the full multibody model: thesis section 2.1, eq. 2.1.
 
-The equation of motion (thesis eq. 2.1, Drake's form)::
+``M(q) vdot + C(q, v) v = tau_g(q) + tau`` by three routes:
 
-    M(q) vdot + C(q, v) v = tau_g(q) + tau
+- `inverse_dynamics`: RNEA (eq. 2.5-2.6, 2.48-2.52), Drake's ``CalcInverseDynamics``.
+- `forward_dynamics_crba`: composite-body mass matrix and a Cholesky solve.
+- `forward_dynamics_aba`: a continuous plant's time derivatives (articulated-body algorithm).
+- `compare_forward_dynamics`, `plot_forward_dynamics_comparison`: fig. 2.20;
+  `MakeHoap3DynamicsPlant`: a contact-free plant for all of these.
 
-with M the mass matrix, C(q, v) v the Coriolis, centripetal and gyroscopic terms, tau_g the
-generalized gravity forces and tau every other generalized force (joint torques, and for a
-floating base the wrench on the base). Three routes, as in the thesis:
+The routes model gravity, force elements and tau only (no contact, PD, damping or joint
+limits). Trajectories have one row per sample: t (N,), q (N, nq), v / vdot / tau (N, nv);
+bad shapes, non-finite values or non-unit quaternions raise DataError. SI units.
 
-- RNEA (eq. 2.5-2.6 and the spatial form 2.48-2.52): `inverse_dynamics`, Drake's
-  ``CalcInverseDynamics`` (a recursive Newton-Euler pass) with gravity from
-  ``CalcForceElementsContribution``: tau = ID(q, v, vdot) along a whole trajectory.
-- CRBA: `forward_dynamics_crba`. Drake's ``CalcMassMatrix`` uses the composite-body algorithm;
-  with ``CalcBiasTerm`` (C v) and ``CalcGravityGeneralizedForces`` (tau_g) we solve
-  M vdot = tau + tau_g - C v by a Cholesky factorisation.
-- ABA: `forward_dynamics_aba`. A *continuous* MultibodyPlant (time_step = 0) computes its time
-  derivatives with the articulated-body algorithm (``MultibodyTreeSystem::
-  CalcForwardDynamicsContinuous``: tip-to-base articulated inertias and bias forces, then a
-  base-to-tip pass for the accelerations); no mass matrix is formed. We read vdot from
-  ``EvalTimeDerivatives`` with tau on the plant's ``applied_generalized_force`` input.
-
-The thesis (after Asher et al. 1997) says CRBA is faster and ABA more precise; on HOAP-3's 34
-velocities both agree to about 1e-14 relative (tests/robot/test_dynamics.py): the two are the
-same function of (q, v, tau), so a visible gap between them and the "real" acceleration in
-fig. 2.20 comes from the model or the measurement, not from the choice of algorithm.
-
-What the routes include
------------------------
-Both forward routes and the inverse one model gravity, force elements and tau only. The ABA
-route evaluates the plant's full continuous dynamics, which also contain contact forces and
-in-plant PD; use a plant without contact geometry (no SceneGraph, as `MakeHoap3DynamicsPlant`
-builds it), leave the ``desired_state`` inputs unfixed and the ``applied_spatial_force`` input
-unfixed, or the two routes answer different questions (`forward_dynamics_aba` refuses a plant
-with SceneGraph collision geometry and a context where those inputs carry values). Joint damping
-is zero in our URDF; `forward_dynamics_aba` refuses a plant with damping for the same reason.
-Continuous plants ignore joint limits (checked: a knee bent past its limit gets no restoring
-acceleration), so these functions do not see them either.
-
-Array conventions
------------------
-Trajectories are arrays with one row per sample: t (N,), q (N, nq), v (N, nv), vdot and tau
-(N, nv), in the plant's (or the model instance's) position and velocity order. Wrong shapes
-and non-finite values raise DataError naming the argument; quaternions of floating bodies
-must have unit norm (to 1e-6). SI units: rad, m, s, N m, N.
+Derivations and findings: docs/chapter2.md#multibody-dynamics
 """
 
 from __future__ import annotations

@@ -1,13 +1,10 @@
-"""Thesis 2.1's worked example: both hands trace circles; inverse and forward dynamics of it.
+"""Thesis 2.1's worked example (fig. 2.17-2.20): both hands trace circles; inverse and forward
+dynamics of it.
 
-The thesis (fig. 2.17-2.20) moves the arms along a circular hand trajectory, computes the joint
-torques by inverse dynamics (fig. 2.19) and recovers the joint accelerations by forward dynamics
-with two algorithms, CRBA and ABA, against the real acceleration (fig. 2.20). Here the trunk is
-welded in the `standing` posture's pelvis pose, the shoulders' pitch and roll follow a circle in
-joint space (90 degrees out of phase, so each hand traces a closed loop in front of the body),
-and the "real" acceleration is the trajectory's analytic second derivative.
 `hoap-drake dynamics --out DIR` writes ``plots/arm_torques.png`` (fig. 2.19),
 ``plots/forward_dynamics.png`` (fig. 2.20) and ``summary.json``.
+
+Derivations and findings: docs/chapter2.md#dynamics-demo
 """
 
 from __future__ import annotations

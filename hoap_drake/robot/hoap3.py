@@ -2,8 +2,11 @@
 
 `AddHoap3(plant)` parses `package://hoap_drake/hoap3.urdf` through Drake's package map. The
 postures are joint-space dictionaries by manual name (joints left out are zero); `posture_vector`
-turns one into the plant's actuated-joint order after checking names and limits, and
+turns one into the plant's actuated-joint order after checking names and limits,
+`sagittal_posture` maps the triple pendulum's angles (thesis 2.2.3) to joints, and
 `standing_base_pose` finds the floating-base pose that puts both soles flat on the floor.
+
+Derivations and findings: docs/chapter2.md#loading-and-postures
 """
 
 from __future__ import annotations
@@ -89,22 +92,17 @@ def sagittal_posture(q1: float, q2: float, q3: float, *,
                      waist: float | None = None) -> dict[str, float]:
     """Joint angles of both legs and the waist for the triple pendulum's absolute angles.
 
-    The triple pendulum (thesis 2.2.3, fig. 2.3) has absolute link angles from the vertical:
-    q1 the shank (ankle to knee), q2 the thigh (knee to hip), q3 the trunk (hip to chest),
-    positive leaning forward (x = l sin q). The soles stay flat, so (sign conventions in
-    `hoap_drake.robot.joints`) knee = q1 - q2 and ankle pitch = -q1. The trunk's lean q3 is
-    split between the pelvis pitch psi and the waist joint: waist = q3 - psi, hip pitch =
-    q2 - psi.
+    q1 shank, q2 thigh, q3 trunk (thesis 2.2.3, fig. 2.3), from the vertical, positive forward;
+    the soles stay flat (knee = q1 - q2, ankle pitch = -q1), and the trunk's lean is split
+    between pelvis pitch psi and waist (waist = q3 - psi, hip pitch = q2 - psi).
 
-    - ``waist=None`` (default): the waist bends by q3 and the pelvis stays upright, as far as
-      the waist's limits allow (waist = q3 clipped to [0, 89] deg); what the waist cannot take
-      pitches the pelvis (e.g. the end of the real stand-up recording leans the trunk 0.7 deg
-      back, which the waist cannot, so the pelvis tilts back 0.7 deg);
-    - ``waist=w``: the waist is held at w and the pelvis pitches with the trunk (psi = q3 - w),
-      as on the real HOAP-3, whose stand-up recording moves the hip pitch joints (encoder column
-      5 is the hip: q3 - q2 = c5 k) with the waist fixed.
+    - ``waist=None`` (default): the waist takes q3 clipped to [0, 89] deg; the rest pitches the
+      pelvis.
+    - ``waist=w``: the waist is held at w and the pelvis pitches (psi = q3 - w), as on the real
+      HOAP-3.
 
     `standing_base_pose` finds the pelvis pose that puts the soles flat on the floor. Radians.
+    See docs/chapter2.md#sagittal-posture-from-the-triple-pendulums-angles.
     """
     if waist is None:
         spec = joint("BODY_JOINT1")

@@ -1,39 +1,13 @@
 """The HOAP-3 joint table, by the manual's names.
 
-One row per actuated joint: the device id of the thesis (appendix A), the axis in the parent
-link's frame at the manual's zero posture (x forward, y left, z up; legs straight, arms pointing
-forward), the position limits of the manual's table 6.4-1, the average and peak torques of table
-6.5-1, a velocity limit and the in-plant PD gains. This table is the single source of truth: the
-URDF in `models/` is written from it (`hoap_drake.robot.urdf`) and the tests check the parsed
-plant against it.
+One `JointSpec` row per actuated joint: device id (thesis appendix A), axis at the manual's zero
+posture (x forward, y left, z up), limits (manual table 6.4-1), average and peak torques (table
+6.5-1), an estimated velocity limit and the in-plant PD gains. This table is the single source of
+truth: the URDF in `models/` is written from it (`hoap_drake.robot.urdf`). One right-handed sign
+convention serves both sides (e.g. leg pitch positive moves the distal segment backward, knee
+flexion positive).
 
-Sign conventions. The manual gives limits but the real robot's encoders are mirrored between the
-sides (in `../shared/data/hoap3-standup` the right and left hip pitch read +64.8 and -64.8 degrees
-for the same seated posture). We use one right-handed convention for both sides, with every axis
-chosen so that the manual's asymmetric ranges mean what they mean on the body:
-- leg pitch (hip, knee, ankle: axis +y): positive moves the distal segment backward; hip flexion
-  is negative (-81 degrees at most), knee flexion positive (0 to 129 degrees);
-- hip roll, ankle roll (axis +x): positive moves the foot towards +y, i.e. the left leg outward;
-- hip yaw (axis +z): positive turns the toe to the left;
-- shoulder pitch (axis +y): with the arm forward, +90 degrees brings it down beside the trunk;
-- shoulder "roll" (axis +z in the zero posture, where the arm points forward): positive moves the
-  arm to +y, i.e. the left arm outward (manual: left -1 / 96, right -96 / 1);
-- shoulder yaw and hand torsion (axis +x, along the arm), elbow (axis +y, flexion negative:
-  -115 / 1), waist pitch (axis +y, positive bends the trunk forward: -1 / 90).
-
-Velocity limits are not in the manual (hoap3.md); we use documented estimates: 6 rad/s for the
-DC-motor joints (types 2 and 3) and 5.2 rad/s (0.2 s per 60 degrees, a typical hobby servo) for
-the RC servos of the hands and the head.
-
-PD gains (in-plant PD of a discrete MultibodyPlant, `desired_state` input). Legs and waist:
-kp = 200 N m/rad, kd = 5 N m s/rad. In the knees-bent stance the knee carries about 1.5-3 N m, so
-the static sag is tau / kp < 1 degree, and the closed-loop natural frequency against the largest
-reflected inertia of a leg joint (the trunk and other leg seen from a stance hip, about 0.06 kg m^2)
-is sqrt(200 / 0.06) / (2 pi) = 9 Hz, more than 50 samples per period at the 1 ms step; SAP treats
-the PD term implicitly, so the step size does not bound the gains. drake-notes measured kp 20 fell,
-kp 60 held with 3.5 degrees of sag, kp 200 / kd 5 held with 1.3 degrees and no chatter. Arms (light,
-about 0.9 kg each): kp 50, kd 1. RC-servo joints (fingers, hand torsion, head): kp 5, kd 0.1.
-The actuation is clamped to the peak torque (the effort limit).
+Derivations and findings: docs/chapter2.md#joint-table
 """
 
 from __future__ import annotations
@@ -54,12 +28,11 @@ class JointSpec:
 
     Attributes:
       name: the manual's name, e.g. ``RLEG_JOINT3``.
-      device_id: the thesis' device id (appendix A). The RC servos of the hands share id 23 and
-        those of the head id 22 (one servo bus each).
+      device_id: the thesis' device id (appendix A); hands share 23, head 22.
       axis: unit axis in the parent frame at the zero posture.
       manual_lower_deg, manual_upper_deg: the manual's limits (table 6.4-1), degrees.
       torque_avg, torque_peak: table 6.5-1, N m. The peak is the actuator's effort limit.
-      velocity_limit: rad/s (an estimate; see the module docstring).
+      velocity_limit: rad/s (an estimate; see docs/chapter2.md#velocity-limits).
       kp, kd: in-plant PD gains, N m/rad and N m s/rad.
     """
 

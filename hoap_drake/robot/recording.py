@@ -10,6 +10,8 @@ Files read
   (ms), columns 2-25 encoder counts (209 counts per degree).
 - ``ZMP_left_leg``, ``ZMP_right_leg``: three whitespace-separated numbers per line; column 2
   is the sagittal ZMP of that foot, mm from the ankle axis.
+
+Derivations and findings: docs/chapter2.md#stand-up-recording
 """
 
 from __future__ import annotations
@@ -205,24 +207,10 @@ def smooth_derivatives(t, q, *, cutoff_hz: float = 5.0):
     """Smoothed ``(q, qd, qdd)`` of sampled joint angles by a cubic smoothing spline.
 
     Each column of ``q`` (``(N,)`` or ``(N, k)``, rad) gets its own
-    ``scipy.interpolate.make_smoothing_spline``, which minimises ``sum (q_i - f(t_i))^2 +
-    lam * integral f''(t)^2 dt``; the derivatives are the spline's, so they are consistent
-    with each other. Why a smoothing spline: the encoders are quantised to 1/209 degree
-    (8.4e-5 rad), and differentiating that staircase twice by finite differences gives
-    accelerations of tens of rad/s^2 (the ZMP error on the stand-up recording becomes 128 mm).
-
-    The smoothing parameter is set from ``cutoff_hz``: ``lam = 1 / (h (2 pi f_c)^4)`` with
-    ``h`` the mean sample spacing, which makes the spline's frequency response ``1 / (1 +
-    (f / f_c)^4)``, i.e. half amplitude at ``f_c`` (checked on sinusoids). The 5 Hz default
-    (``lam`` = 5.1e-4 at 2 ms sampling) keeps the stand-up motion (below about 1 Hz) and
-    removes the quantisation steps; on the recording, 2 Hz to 10 Hz change the model ZMP error
-    by under 0.05 mm and the peaks of eq. 2.34 torques by under 0.01 N m, while 20 Hz lets noise
-    through.
-
-    The spline has natural end conditions, so ``qdd`` is pulled to zero at the first and last
-    sample, an effect that fades over about 0.3 s at 5 Hz; the stand-up starts and ends at
-    rest, where that is harmless, but do not trust accelerations near the ends of a recording
-    that starts or stops mid-motion.
+    ``scipy.interpolate.make_smoothing_spline`` with ``lam = 1 / (h (2 pi f_c)^4)`` (half
+    amplitude at ``f_c = cutoff_hz``, default 5 Hz; h the mean sample spacing). ``qdd`` is pulled
+    to zero at the first and last samples (natural end conditions, fading over about 0.3 s at
+    5 Hz). Why and how the cutoff was chosen: docs/chapter2.md#smoothed-derivatives.
 
     Returns arrays of the shape of ``q``: the smoothed angles, rad/s and rad/s^2.
     """

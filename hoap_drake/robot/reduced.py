@@ -1,44 +1,19 @@
 """Reduced (mass-concentrated) models of HOAP-3: thesis sections 2.2 and 2.3.
 
-Contents
---------
-- 3D inverted pendulum (thesis 2.2.1, eq. 2.7-2.10) and the 3D linear inverted pendulum mode
-  (3D-LIPM, thesis 2.3.2, eq. 2.57-2.63, driven by the ZMP as in eq. 2.64-2.65).
-- Double inverted pendulum (thesis 2.2.2, eq. 2.11-2.19).
-- Triple inverted pendulum (thesis 2.2.3, eq. 2.20-2.47) with the sagittal multi-body ZMP
-  (thesis 2.3.1, eq. 2.55, point masses so the rotational-inertia term vanishes).
-- Drake systems over those cores (``TriplePendulumPlant``, ``DoublePendulumPlant``,
-  ``LipmPlant``), scalar-convertible (float, AutoDiffXd, Expression) so that
-  ``pydrake.systems.primitives.Linearize`` works on them (thesis eq. 5.15-5.16).
+- 3D inverted pendulum (eq. 2.7-2.10) and the 3D-LIPM (eq. 2.57-2.65): ``inverted_pendulum_3d_*``,
+  ``lipm_*``.
+- Double inverted pendulum (eq. 2.11-2.19): ``double_pendulum_*``.
+- Triple inverted pendulum (eq. 2.20-2.47) and its sagittal ZMP (eq. 2.55): ``triple_pendulum_*``.
+- Angle / torque conversions between absolute link angles and relative joints.
+- Drake systems ``TriplePendulumPlant``, ``DoublePendulumPlant``, ``LipmPlant`` (and ``Add*``),
+  scalar-convertible so that ``Linearize`` works on them (eq. 5.15-5.16).
 
-Conventions (thesis 2.2.2-2.2.3)
---------------------------------
-Link angles ``q_i`` are *absolute*, measured from the vertical, positive towards +x (forward,
-toes): ``x_i = sum_{j<=i} l_j sin q_j``, ``z_i = sum_{j<=i} l_j cos q_j`` (eq. 2.20-2.29). Link
-1 hinges at the ankle (the origin); masses are points at the link tips, links are massless.
-This is the same sign as a right-handed rotation about +y in Drake (``R_y(q) [0, 0, l] =
-[l sin q, 0, l cos q]``), so a Drake revolute joint about +y needs no sign flip, only the change
-from absolute to relative angles, ``q_rel = S q_abs`` (see ``absolute_to_relative_angles``).
+Angles are absolute, from the vertical, positive forward; torques are eq. 2.34's generalised
+forces Q (``*_joint_torques`` gives the relative-joint motor torques). Public functions take
+``(n,)`` or ``(N, n)`` and return the same rank; bad shapes or non-finite values raise
+``DataError``. SI units: m, kg, rad, s, N m.
 
-Which torque eq. 2.34 gives
----------------------------
-The Lagrangian in absolute angles (eq. 2.30-2.34) yields generalised forces ``Q`` conjugate to
-the absolute angles. The physical motor torques of relative joints (ankle, knee, hip) follow
-from virtual work, ``Q . dq_abs = u . dq_rel``: ``u_i = sum_{j>=i} Q_j`` (and ``Q_i = u_i -
-u_{i+1}``). The thesis reports ``Q``: on the real stand-up recording with the identified
-parameters (table 3.1), the peaks of ``|Q|`` are 4.52 / 8.99 / 5.02 N m (thesis: about 4.5 /
-9.0 / 5.0, and its torque limit of 9 N m is the knee's ``|Q_2|`` peak), whereas the joint-torque
-reading gives 3.37 / 6.98 / 5.02 N m. So ``*_inverse_dynamics`` and the plants' ``torque``
-input use the thesis' reading ``Q``; ``*_joint_torques`` gives ``u``. Both agree with a Drake
-MultibodyPlant after the change of coordinates (see tests/robot/test_reduced.py).
-
-Array conventions
------------------
-Public functions take one state as shape ``(n,)`` or a batch as ``(N, n)`` and return the same
-rank; they raise ``DataError`` on wrong shapes, non-finite values or mismatched batch sizes.
-The private ``_chain_*`` cores accept any shape ``(..., n)`` and any scalar type (float or
-numpy object arrays of AutoDiffXd / Expression) and are what the Drake systems call.
-SI units: m, kg, rad, s, N m.
+Derivations and findings: docs/chapter2.md#reduced-models
 """
 
 from __future__ import annotations
@@ -469,12 +444,9 @@ def triple_pendulum_gravity(params: TriplePendulumParams, q) -> np.ndarray:
 def triple_pendulum_inverse_dynamics(params: TriplePendulumParams, q, qd, qdd) -> np.ndarray:
     """Torques ``tau = H qdd + C qd + G`` exactly as thesis eq. 2.34, ``(N, 3)`` in N m.
 
-    These are the generalised forces conjugate to the *absolute* link angles, the reading the
-    thesis uses for its torques, rewards and the 9 N m limit. Evidence: on the real HOAP-3
-    stand-up recording (``load_hoap3_standup`` + ``smooth_derivatives``, 5 Hz smoothing) with
-    ``HOAP3_TRIPLE_PENDULUM``, this gives peak |tau| = 4.52 / 8.99 / 5.02 N m (ankle, knee,
-    hip), the thesis' "about 4.5 / 9.0 / 5.0"; the relative-joint motor torques
-    (``triple_pendulum_joint_torques``) give 3.37 / 6.98 / 5.02 N m and do not match.
+    Generalised forces conjugate to the *absolute* link angles, the reading the thesis uses
+    (see docs/chapter2.md#which-torque-eq-234-gives); ``triple_pendulum_joint_torques`` gives
+    the relative-joint motor torques.
     """
     lengths, masses, gravity = _check_params(params, TriplePendulumParams)
     (q, qd, qdd), single = _as_batches(3, q=q, qd=qd, qdd=qdd)
@@ -543,8 +515,7 @@ def double_pendulum_coriolis(params: DoublePendulumParams, q, qd) -> np.ndarray:
 def double_pendulum_gravity(params: DoublePendulumParams, q) -> np.ndarray:
     """Gravity terms of eq. 2.18-2.19: ``(-(m1+m2) g l1 sin q1, -m2 g l2 sin q2)``.
 
-    Eq. 2.17 prints the last potential term as ``+ m2 g l2 cos q2``; the Lagrangian of eq.
-    2.15-2.16 gives ``- m2 g l2 cos q2``, which is what eq. 2.19 uses; we follow eq. 2.19.
+    Follows eq. 2.19, not the sign printed in eq. 2.17 (docs/chapter2.md#erratum-eq-217).
     """
     lengths, masses, gravity = _check_params(params, DoublePendulumParams)
     (q,), single = _as_batches(2, q=q)
@@ -613,13 +584,9 @@ def inverted_pendulum_3d_position(q) -> np.ndarray:
 def inverted_pendulum_3d_generalized_forces(mass: float, q, pdd, gravity: float = GRAVITY):
     """``(tau_r, tau_p, f) = m J(q)^T (pdd + g e_z)`` for the 3D inverted pendulum (eq. 2.10).
 
-    ``J = dp/dq`` from eq. 2.7-2.9; its transpose is the matrix printed in eq. 2.10, and the
-    gravity term is ``m g J^T e_z = m g (-r cos th_r sin th_r / D, -r cos th_p sin th_p / D, D)``
-    with ``D = sqrt(1 - sin^2 th_r - sin^2 th_p)``. (Eq. 2.10 prints a four-entry gravity
-    vector, repeating ``D``; the three-entry one above is the sound reading. It reproduces eq.
-    2.57 and eq. 2.60-2.61; eq. 2.58 as printed has its right-hand side's sign flipped, the
-    sound form being ``m (z ydd - y zdd) = -(D / cos th_r) tau_r + m g y``, which is what eq.
-    2.61 uses.) ``pdd`` is the mass acceleration in m/s^2, ``(3,)`` or ``(N, 3)``.
+    ``J = dp/dq`` from eq. 2.7-2.9 (three-entry gravity vector; on eq. 2.10 and 2.58 as printed
+    see docs/chapter2.md#3d-inverted-pendulum-eq-210-and-eq-258). ``q`` is ``(3,)`` or
+    ``(N, 3)`` (rad, rad, m); ``pdd`` is the mass acceleration in m/s^2, same rank.
     """
     m = float(mass)
     if not math.isfinite(m) or m <= 0:

@@ -1,33 +1,12 @@
 """Writes `models/hoap3*.urdf` from the manual's numbers.
 
-The model is authored here, from `../shared/reference/hoap3.md` (manual tables 6.1-2, 6.4-1,
-6.5-1, fig. 6.6-2 and the Fujitsu mass-property sheet), and written as URDF with Drake's
-extensions (in-plant PD gains, hydroelastic properties). `hoap-drake model` rewrites the files;
-a test checks the committed files equal what this module writes.
+The model is authored here from `../shared/reference/hoap3.md` (manual tables 6.1-2, 6.4-1,
+6.5-1, fig. 6.6-2 and the Fujitsu mass-property sheet) and written as URDF with Drake's
+extensions (in-plant PD gains, hydroelastic properties): ``hoap3.urdf`` (hydroelastic box per
+sole) and ``hoap3_point_feet.urdf`` (a sphere per sole corner). `hoap-drake model` rewrites the
+files; a test checks the committed files equal what this module writes.
 
-Geometry (manual, metres): the root body is the pelvis ``WAIST_LINK``, whose frame sits on the
-waist-pitch axis. Hip axes (yaw, roll, pitch) intersect at (-0.035, +-0.039, -0.055); the knee is
-0.105 below; ankle pitch and roll intersect 0.105 below the knee; the sole is 0.040 below. The
-shoulders (pitch, roll, yaw intersecting) sit at (-0.035, +-0.111, 0.125) on the trunk
-``BODY_LINK``; upper arm 0.111, elbow to hand 0.171 (source F's 0.110 is not used). Head yaw at
-(-0.035, 0, 0.228), the pitch axis 0.015 further forward.
-
-Masses (mass sheet): leg links 0.0587, 0.210, 0.519, 0.328, 0.195, 0.154 kg; arm links 0.210,
-0.234, 0.1965, 0.216 kg, of which we give 0.010 kg to the hand and 0.010 kg to the finger (the
-sheet has no data for them; the arm total stays 0.8565 kg); trunk 3.26 kg with its COM at
-(-49.5, 0.9, 84.2) mm and inertia diag(0.0122, 0.0176, 0.0157) kg m^2; pelvis 0.417 kg; head
-0.071 + 0.412 kg, of which 0.010 kg goes to the head-roll link. Total 8.8024 kg. Thigh, shank and
-foot COMs and inertias are the sheet's; every other inertia is that of a solid box of the link's
-visual size and mass (an estimate).
-
-Feet: the 108 x 73 mm sole, heel 40 mm behind and toe 68 mm ahead of the ankle axis, outboard
-edge 41.5 mm and inboard edge 31.5 mm from it. Two contact variants are written: ``hoap3.urdf``
-with a compliant hydroelastic box per sole, and ``hoap3_point_feet.urdf`` with a sphere at each
-sole corner (point contact). Only the soles and the pelvis' underside (to sit on a chair)
-collide.
-
-Colours: right side red, left side blue, centre grey; forward-facing parts (toes, chest plate,
-eyes) yellow, so left / right and front / back read at a glance in a recording.
+Geometry, masses, feet and colours: docs/chapter2.md#urdf-model
 """
 
 from __future__ import annotations

@@ -1,51 +1,16 @@
 """The multi-body Zero Moment Point: thesis section 2.3.1, eq. 2.55-2.56.
 
-What is computed
-----------------
-The ZMP is the point P = (x, y, h) of the floor plane z = h about which the moment of the
-gravity and inertia forces of all bodies has no horizontal component. For bodies i with mass
-m_i, centre of mass p_i (position of Bcm_i in World), COM acceleration a_i, angular velocity
-w_i, angular acceleration alpha_i and rotational inertia about the COM expressed in World I_i,
-and gravity g_W (``plant.gravity_field()``, (0, 0, -9.81) m/s^2 here)::
+- `multibody_zmp(plant, context, vdot)`: the ZMP on the floor plane z = h, with the full
+  rotational terms ``I_i alpha_i + w_i x (I_i w_i)`` (the thesis' ``I_iy alpha_iy`` is the
+  diagonal, non-gyroscopic special case).
+- `zmp_from_wrench`, `zmp_from_body_terms`, `body_zmp_terms`: the numerical pieces.
+- `MultibodyZmp` (Drake system; ports ``state``, ``generalized_acceleration`` -> ``zmp_W``)
+  and `AddMultibodyZmp`, which wires it to a plant.
 
-    F   = sum_i m_i (a_i - g_W)                                  (net ground reaction force)
-    N_O = sum_i [ p_i x m_i (a_i - g_W)  +  I_i alpha_i + w_i x (I_i w_i) ]   (its moment about Wo)
-    x_zmp = (h F_x - N_O,y) / F_z,    y_zmp = (N_O,x + h F_y) / F_z.
+Where ``F_z <= 1e-6 M g`` the ZMP is undefined: DataError (``undefined="raise"``) or NaN
+(``undefined="nan"``, the system's default).
 
-With h = 0 and g_W = (0, 0, -g) the x and y rows expand to exactly the thesis' eq. 2.55 and
-eq. 2.56, term by term: ``sum m_i x_i (zdd_i + g) - sum m_i xdd_i z_i - [rot]_y`` over
-``sum m_i (zdd_i + g)`` for x, and the same with ``+ [rot]_x`` for y. The asymmetric signs of the
-rotational terms (minus in 2.55, plus in 2.56) are right: they come from the right-handed cross
-product, not a typo.
-
-The one slip in the thesis' form
---------------------------------
-The thesis writes the rotational term as ``I_iy alpha_iy`` (and ``I_ix alpha_ix``): one scalar
-inertia times one component of the angular acceleration. That is the rate of change of the
-body's angular momentum about its COM only when the inertia in World axes is diagonal and the
-gyroscopic term vanishes. We implement the exact term, the y (x) component of
-``I_i alpha_i + w_i x (I_i w_i)`` with the full 3x3 inertia of body i about its COM expressed in
-World (it turns with the body). Set the products of inertia and w_i to zero and the thesis'
-form comes back. The z_i of the thesis are heights above the floor; ``floor_height`` = h moves
-the floor plane off z = 0.
-
-Where the ZMP is undefined
---------------------------
-When ``F_z <= 1e-6 M g`` the bodies do not press on the floor (free fall, or a downward
-acceleration of about g): no point of the floor can carry the reaction and the ZMP is undefined.
-`multibody_zmp` raises DataError there (``undefined="raise"``) or returns NaN
-(``undefined="nan"``, the default of the `MultibodyZmp` system, so that a logged fall does not
-stop a simulation).
-
-Drake systems
--------------
-`MultibodyZmp` evaluates the same function on the plant's state and generalized accelerations;
-`AddMultibodyZmp` wires it to a plant. With a discrete plant and sampled output ports (Drake's
-default), ``generalized_acceleration`` reports the acceleration of the step that *led to* the
-current state, ``(v[n] - v[n-1]) / h``, while ``state`` reports x[n]: the ZMP so obtained mixes
-the accelerations of the last step with the current configuration (a one-step lag in q, v; at
-1 ms this is far below the sole's size). Until the plant takes its first step the acceleration
-reads zero and the output is the static ZMP (the COM's ground projection).
+Derivations and findings: docs/chapter2.md#multibody-zmp
 """
 
 from __future__ import annotations
@@ -263,10 +228,9 @@ class MultibodyZmp(LeafSystem):
     - ``zmp_W``: the ZMP (x, y) on the floor plane z = floor_height, in World, size 2; m. NaN
       where the ZMP is undefined (F_z <= 1e-6 M g) if ``undefined="nan"`` (the default).
 
-    Double only. The system owns one context of `plant`, made once at construction, into which it
-    writes the state before evaluating `multibody_zmp`; that context holds the plant's default
-    parameters (masses, inertias), so parameters changed in a diagram's plant context are not
-    seen. The output has direct feedthrough from both inputs.
+    Double only. The system owns one context of `plant` (default parameters: changes in a
+    diagram's plant context are not seen). Direct feedthrough from both inputs. On the one-step
+    lag with a discrete plant see docs/chapter2.md#timing-of-the-drake-system.
     """
 
     def __init__(self, plant: MultibodyPlant, model: ModelInstanceIndex | None = None, *,
@@ -325,10 +289,8 @@ def AddMultibodyZmp(builder: DiagramBuilder, plant: MultibodyPlant,
     Connects the plant-wide ``get_state_output_port()`` to ``state`` and
     ``get_generalized_acceleration_output_port()`` to ``generalized_acceleration`` (plant-wide
     because the robot may share the plant with other models; `model` picks the bodies summed).
-    With a discrete plant and sampled output ports (the default) the acceleration port has no
-    direct feedthrough from the plant's inputs, so feeding ``zmp_W`` back into the plant (e.g. a
-    ZMP stabiliser on the actuation) makes no algebraic loop; with live output ports
-    (``SetUseSampledOutputPorts(False)``) or a continuous plant it would.
+    Feeding ``zmp_W`` back into a discrete plant with sampled output ports makes no algebraic
+    loop (docs/chapter2.md#timing-of-the-drake-system).
 
     Returns:
       The added system.
