@@ -102,7 +102,7 @@ def sagittal_posture(q1: float, q2: float, q3: float, *,
       HOAP-3.
 
     `standing_base_pose` finds the pelvis pose that puts the soles flat on the floor. Radians.
-    See docs/chapter2.md#sagittal-posture-from-the-triple-pendulums-angles.
+    See docs/chapter2.md#sagittal-posture.
     """
     if waist is None:
         spec = joint("BODY_JOINT1")

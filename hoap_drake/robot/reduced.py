@@ -445,8 +445,8 @@ def triple_pendulum_inverse_dynamics(params: TriplePendulumParams, q, qd, qdd) -
     """Torques ``tau = H qdd + C qd + G`` exactly as thesis eq. 2.34, ``(N, 3)`` in N m.
 
     Generalised forces conjugate to the *absolute* link angles, the reading the thesis uses
-    (see docs/chapter2.md#which-torque-eq-234-gives); ``triple_pendulum_joint_torques`` gives
-    the relative-joint motor torques.
+    (docs/chapter2.md#which-torque-the-thesis-reports); ``triple_pendulum_joint_torques``
+    gives the relative-joint motor torques.
     """
     lengths, masses, gravity = _check_params(params, TriplePendulumParams)
     (q, qd, qdd), single = _as_batches(3, q=q, qd=qd, qdd=qdd)
@@ -515,7 +515,8 @@ def double_pendulum_coriolis(params: DoublePendulumParams, q, qd) -> np.ndarray:
 def double_pendulum_gravity(params: DoublePendulumParams, q) -> np.ndarray:
     """Gravity terms of eq. 2.18-2.19: ``(-(m1+m2) g l1 sin q1, -m2 g l2 sin q2)``.
 
-    Follows eq. 2.19, not the sign printed in eq. 2.17 (docs/chapter2.md#erratum-eq-217).
+    Follows eq. 2.19, not the sign printed in eq. 2.17
+    (docs/chapter2.md#double-pendulum-erratum).
     """
     lengths, masses, gravity = _check_params(params, DoublePendulumParams)
     (q,), single = _as_batches(2, q=q)
@@ -585,7 +586,7 @@ def inverted_pendulum_3d_generalized_forces(mass: float, q, pdd, gravity: float 
     """``(tau_r, tau_p, f) = m J(q)^T (pdd + g e_z)`` for the 3D inverted pendulum (eq. 2.10).
 
     ``J = dp/dq`` from eq. 2.7-2.9 (three-entry gravity vector; on eq. 2.10 and 2.58 as printed
-    see docs/chapter2.md#3d-inverted-pendulum-eq-210-and-eq-258). ``q`` is ``(3,)`` or
+    see docs/chapter2.md#3d-inverted-pendulum-errata). ``q`` is ``(3,)`` or
     ``(N, 3)`` (rad, rad, m); ``pdd`` is the mass acceleration in m/s^2, same rank.
     """
     m = float(mass)
