@@ -1,30 +1,18 @@
 """Differential inverse kinematics of one HOAP-3 arm: the hand's grasp point follows a path.
 
-Thesis 4.3.4: "the desired trajectory xi_hand corresponds to the robot end effector. The joint
-trajectory is computed using the humanoid Jacobian." Here, for the four DC joints of one arm
-(shoulder pitch, roll, yaw, elbow; the RC hand joints stay where they are):
+Thesis 4.3.4 ("the joint trajectory is computed using the humanoid Jacobian"), for the four DC
+joints of one arm (shoulder pitch, roll, yaw, elbow):
 
     qdot = J+ (v_d + K (p_d - p)) + (I - J# J) k_0 g(q),     J+ = J^T (J J^T + lambda^2 I)^-1
 
-- J (3 x 4) is the Jacobian of the grasp point's translational velocity in World with respect to
-  the arm joints' rates, evaluated on the robot's *measured* configuration (floating base and all
-  joints), so the task-space error p_d - p includes what the body's sway and the PD's sag do
-  to the hand;
-- the damped pseudo-inverse (Nakamura and Hanafusa 1986, damping lambda) keeps the rates
-  bounded at the straight-elbow singularity and beyond the reach;
-- the null-space term (J# the exact Moore-Penrose pseudo-inverse, so that (I - J# J) is a true
-  projector and the term cannot disturb the task) moves the redundant direction (four joints for three coordinates) down
-  the gradient of Liegeois' joint-limit cost H(q) = sum_i ((q_i - m_i) / (u_i - l_i))^2, m the
-  middle of each joint's range: g = -dH/dq;
-- the commanded angles are integrated from the rates and clipped to the joint limits less
-  ``limit_margin``.
+with J the grasp point's 3 x 4 Jacobian on the *measured* configuration, a damped
+pseudo-inverse, a null-space term down Liegeois' joint-limit cost, and the commanded angles
+integrated and clipped inside the limits. The grasp point (`GRASP_POINT_H` on
+``{side}ARM_LINK6``) is the centre of the gripper. `ArmDifferentialIK` is plain numpy on a
+private plant (`MakeHoap3DynamicsPlant`); the Drake system that schedules it is in the door
+scenario.
 
-The grasp point is on the hand link ``{side}ARM_LINK6``, `GRASP_POINT_H` from its origin (the
-wrist's torsion joint): the centre of the gripper, 15 mm past the fingers' joint (which sits
-30 mm past the wrist), where a closed gripper holds a knob; on the wrist link, so it does not
-move with the fingers.
-Plain numpy on a private plant (`MakeHoap3DynamicsPlant`); the Drake system that schedules
-it is in the door scenario.
+Derivations and findings: docs/chapter2.md#arm-mimicking
 """
 
 from __future__ import annotations
@@ -61,7 +49,7 @@ def _check_side(side):
 
 
 class ArmDifferentialIK:
-    """The differential IK of the module docstring for one arm.
+    """The differential IK of docs/chapter2.md#arm-mimicking for one arm.
 
     Args:
       side: "R" or "L".

@@ -1,27 +1,13 @@
 """The walking controller: COM plan + footsteps -> joint targets and feed-forward torques.
 
-Thesis 2.3.4 turns the cart-table COM into leg joint trajectories by inverse kinematics and
-checks them by inverse dynamics. `WalkingController` does both online, at the planner's period T:
+Thesis 2.3.4. `WalkingController` (a discrete Drake system updated at the planner's period T)
+takes the planner's COM state and jerk, solves the whole-body IK (`WholeBodyIK`) one sample
+ahead, differentiates the IK centrally for joint rates and accelerations, turns them into
+feed-forward torques on the supporting feet (`SupportInverseDynamics`), and extrapolates the
+desired state to second order between updates for the in-plant PD. `right_foot_share` splits
+the load in double support by where the ZMP reference lies between the feet.
 
-1. At each update (t_k = k T) it takes the planner's COM state (x, y, their rates and
-   accelerations) and jerk, which fix the COM exactly over the coming sample (the cart-table COM
-   is cubic between samples), predicts the COM at t_{k+1}, and solves the whole-body IK
-   (`hoap_drake.walking.ik.WholeBodyIK`: COM at height zc, soles on their footstep trajectories,
-   pelvis level, upper body in a fixed posture) for t_{k+1}.
-2. With the IK of t_{k-1} and t_k kept in its state, central differences give the joint
-   velocities and accelerations at t_k; `SupportInverseDynamics` turns (q, v, vdot) into the
-   joint torques that carry that motion on the supporting feet (in double support the feet
-   share the load by where the ZMP reference lies between them).
-3. Between updates the desired state is extrapolated to second order, q_d(t) = q_k + v_k dt +
-   a_k dt^2 / 2, v_d(t) = v_k + a_k dt, so the in-plant PD sees a smooth reference at the
-   plant's 1 ms step rather than a 5 ms staircase.
-
-The feed-forward torques stand in for what the real robot's stiff position servos supply: the
-simulated PD gains (joints.py) are moderate, and drake-notes measured that PD alone falls at
-every gain tried.
-
-Timing: the controller reads the planner's output at t_k, which the planner's own update at
-t_{k-1} produced for the time t_k (see `ZmpPreviewPlanner`).
+Derivations and findings: docs/chapter2.md#walking-controller
 """
 
 from __future__ import annotations
@@ -51,7 +37,7 @@ def right_foot_share(in_contact_r: bool, in_contact_l: bool, zmp_xy, p_r, p_l) -
 
 
 class WalkingController(LeafSystem):
-    """Whole-body IK and inverse-dynamics feed-forward of a walk (module docstring).
+    """Whole-body IK and inverse-dynamics feed-forward of a walk (docs/chapter2.md#walking-controller).
 
     .. pydrake_system::
 

@@ -1,19 +1,13 @@
 """An independent COM reference: Drake's ``pydrake.planning.ZmpPlanner``.
 
-Drake's planner (Tedrake et al., Humanoids 2015) solves the continuous-time LQR of the linear
-inverted pendulum in closed form with the COM *acceleration* as input and the cost
-``integral (y - y_d)' Qy (y - y_d) + u' R u`` (``y`` the ZMP), not the jerk-input preview servo
-of Kajita (``preview.py``). The two optimise different costs, so their COMs agree closely but
-not exactly; the tests state the tolerance. Here the desired ZMP is the first-order hold of the
-samples (exactly what the planner solves in closed form), and the COM position, velocity and
-acceleration are read from the planner's nominal trajectories at the sample times. The jerk is
-the finite difference of the acceleration (``numpy.gradient``, second order in the interior),
-and the ZMP is the model ZMP ``com - zc/g com_acc``.
+`drake_zmp_planner_com` runs Drake's planner (Tedrake et al., Humanoids 2015: the closed-form
+continuous-time LQR of the LIPM, COM acceleration as input) on the first-order hold of the ZMP
+samples and reads the COM at the sample times, as a ``PreviewResult`` comparable with
+`preview.preview_com`. It optimises a different cost from Kajita's jerk-input servo, so the
+COMs agree closely but not exactly (the tests state the tolerance); use ``R = 1e-5``, not the
+default 0.1, at HOAP-3's COM height.
 
-Pydrake 1.51: ``ZmpPlanner().Plan(zmp_d: PiecewisePolynomial, x0: (4,) = (c_x, c_y, cd_x,
-cd_y), height, gravity=9.81, Qy=I, R=0.1 I)``; then ``get_nominal_com()``,
-``get_nominal_comd()``, ``get_nominal_comdd()`` return trajectories. Its default ``R = 0.1``
-lets the ZMP stray centimetres at HOAP-3's COM height; ``R = 1e-5`` keeps it to millimetres.
+Derivations and findings: docs/chapter2.md#drake-zmp-planner-reference
 """
 
 from __future__ import annotations

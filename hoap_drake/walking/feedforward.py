@@ -1,26 +1,11 @@
 """Inverse dynamics of a motion on one or two feet: joint torques and foot wrenches.
 
-Thesis 2.3.4 (fig. 2.13, 2.14) checks a walk by the inverse dynamics of the support and the
-swing leg. For a floating-base robot the joint torques are not determined by the motion alone:
-the floor's wrenches on the feet carry the base. We split the generalised forces of the motion
+Thesis 2.3.4 (fig. 2.13, 2.14). `SupportInverseDynamics` splits Drake's inverse dynamics of a
+floating-base motion, ``tau_full = S^T tau + sum_i J_i^T F_i``, into joint torques ``tau`` and
+the wrenches ``F_i`` on the supporting soles; on two feet the split is the weighted
+minimum-norm one, with the right foot's share ``w_R`` (``w_R + w_L = 1``).
 
-    tau_full = M(q) vdot + C(q, v) v - tau_g(q)        (Drake's CalcInverseDynamics)
-
-into the actuated part and the foot wrenches F_i (spatial forces on each supporting sole frame,
-about its origin, in World):
-
-    tau_full = S^T tau + sum_i J_i^T F_i,
-
-whose six floating-base rows, sum_i J_i,base^T F_i = tau_full,base, fix the total wrench. On one
-foot that is the wrench. On two feet we take the weighted minimum-norm split,
-
-    min sum_i ||F_i||^2 / w_i   s.t.  sum_i J_i,base^T F_i = tau_full,base,
-
-with w_R + w_L = 1 the share of the right foot (from where the ZMP reference lies between the
-feet), solved in closed form: F = W A^T (A W A^T)^-1 b with A = [J_R,base^T  J_L,base^T],
-W = diag(w_R I_6, w_L I_6). The joint torques follow as tau = (tau_full - sum_i J_i^T F_i) on the
-actuated rows. These torques are the quasi-static and dynamic feed-forward of the walk, and the
-figures the thesis checks against the motors' peaks.
+Derivations and findings: docs/chapter2.md#support-inverse-dynamics
 """
 
 from __future__ import annotations
@@ -33,7 +18,9 @@ from hoap_drake.robot.hoap3 import BASE_BODY, SOLE_FRAMES, actuated_joints
 
 
 class SupportInverseDynamics:
-    """Joint torques and sole wrenches of a motion on the given support (module docstring).
+    """Joint torques and sole wrenches of a motion on the given support.
+
+    See docs/chapter2.md#support-inverse-dynamics for the split.
 
     Args:
       plant: a finalized plant holding the robot (floating base), e.g. from

@@ -1,44 +1,20 @@
 """Footstep plans, their phases, the ZMP reference, support polygons and swing-foot trajectories.
 
-Thesis 2.3 (walking experiment 2.3.4): one step is a double-support phase (20 % of the step time),
-during which the ZMP moves onto the new stance foot, then a single-support phase (80 %), during
-which the other foot swings to its next footstep. Plain numpy / scipy; no Drake systems here.
+Thesis 2.3 (walking experiment 2.3.4): each step is a double support (20 % of the step time,
+the ZMP moves onto the new stance foot) then a single support (80 %, the other foot swings).
+Plain numpy / scipy; no Drake systems here. Frames: x forward, y left, z up; a footstep is the
+(x, y, yaw) in World of a sole frame (``RLEG_SOLE`` / ``LLEG_SOLE``).
 
-Frames: x forward, y left, z up. A footstep is the pose on the floor of a foot's sole frame
-(``RLEG_SOLE`` / ``LLEG_SOLE``): origin on the sole plane directly below the ankle axes, axes
-parallel to the foot, given as (x, y, yaw) in World.
+- Plans: ``GaitConfig``, ``FootstepPlan`` (``steps[0]`` the foot that swings first,
+  ``steps[1]`` the other, ``steps[2:]`` the placed footsteps), ``straight_plan``,
+  ``lateral_plan``, ``plan_through_poses``, ``plan_along_path``, ``FootstepSequence``,
+  ``validate_plan``.
+- Sampled references: ``zmp_reference`` (ZMP at the stance sole's centre),
+  ``support_halfplanes``, ``foot_trajectories``.
 
-Conventions
------------
-- ``FootstepPlan.steps``: ``steps[0]`` and ``steps[1]`` are the initial poses of the two feet,
-  ``steps[0]`` being the foot that swings *first*; ``steps[2:]`` are the placed footsteps in
-  order, sides alternating, ``steps[2]`` on the side of ``steps[0]``. Step ``i`` (0-based,
-  ``i < n_steps``) moves the foot at ``steps[i]`` to ``steps[i + 2]`` while standing on
-  ``steps[i + 1]``.
-- Timing: ``initial_hold`` (double support, ZMP at the midpoint of the initial feet), then per
-  step a double support of ``double_support_fraction * step_time`` (the ZMP moves to the stance
-  sole's centre) and a single support of the rest (the other foot swings), then a final double
-  support (``double_support_fraction * step_time``, the ZMP moves to the midpoint of the final
-  feet) and ``final_hold``. ``duration = initial_hold + n_steps * step_time + T_ds + final_hold``.
-- ZMP target: the geometric centre of the stance sole, 14 mm ahead of the ankle and 5 mm
-  outboard, not the ankle. The centre is the point of the sole farthest from its edges (36.5 mm,
-  half the sole's width), whereas the ankle is only 31.5 mm from the inboard edge: aiming at the
-  centre gives the largest margin for tracking errors. Double-support targets are midpoints of
-  the two sole centres. The transfer is a cubic smoothstep (zero ZMP velocity at both ends).
-- Step length / reach: measured in the stance foot's frame as the distance from the new foot's
-  sole origin to its nominal place beside the stance foot, (0, +-step_width). The default limit
-  ``max_step_length`` comes from the leg (see ``leg_reach_step_length``).
-- Yaws are continuous along a plan (not wrapped: a full turn ends at 2 pi); the yaw limits
-  compare wrapped differences.
-- Sampling: times ``t_k = k T``, ``k = 0 .. ceil(duration / T)``; when T does not divide the
-  duration, the last sample lies just past the end and holds the final values.
+Must not use ``from __future__ import annotations`` (``yaml_load_typed`` needs real types).
 
-Straight plans: ``straight_plan(n)`` takes exactly n steps; the first n - 1 each put the swing
-foot ``step_length`` ahead of the other, the last brings the trailing foot beside the leading
-one, so the feet (and the ZMP midpoint) travel ``(n - 1) * step_length``.
-
-This module must not use ``from __future__ import annotations``: Drake's ``yaml_load_typed``
-needs real types in ``GaitConfig``'s annotations.
+Derivations and findings: docs/chapter2.md#footsteps
 """
 
 import dataclasses
@@ -64,12 +40,9 @@ def leg_reach_step_length(walk_knee: float = WALK_KNEE_FLEXION,
                           min_knee: float = MIN_KNEE_FLEXION) -> float:
     """The longest step the legs reach, m (the default ``GaitConfig.max_step_length``).
 
-    With equal thigh and shank (l = 0.105 m each), a knee flexion q puts the ankle
-    2 l cos(q / 2) from the hip. Walking keeps the hips at the height of the nominal crouch,
-    h = 2 l cos(walk_knee / 2) above the ankles (0.190 m at 50 degrees). At touch-down the pelvis
-    is midway between the feet, so each leg reaches s / 2 horizontally from below its hip; with
-    the knee still bent by at least ``min_knee`` (leg length 2 l cos(min_knee / 2) = 0.207 m at
-    20 degrees), s = 2 sqrt(l_max^2 - h^2) = 0.163 m.
+    Hips at the nominal crouch height over the ankles, each leg reaching s / 2 with the knee bent
+    at least ``min_knee``: s = 2 sqrt(l_max^2 - h^2), 0.163 m at 50 / 20 degrees
+    (docs/chapter2.md#leg-reach).
     """
     leg = urdf.THIGH + urdf.SHANK
     h = leg * math.cos(walk_knee / 2)
@@ -586,18 +559,11 @@ def plan_through_poses(poses, gait: GaitConfig | None = None, *, first_swing: st
     """Footsteps whose centres pass through body poses (P x 3: x, y, yaw in World), the body
     keeping each pose's own yaw (sideways, backwards, turning: omnidirectional steps).
 
-    Thesis 4.3.4: the COM part of a state-space plan "connects two states, that in the case of
-    the locomotion pattern, corresponds to one step". The steps are spread evenly along the
-    poses by the largest of each segment's advance / |step_length|, sideways advance /
-    (|step_length| / 2) and turn / max_step_yaw, so
-    every step keeps within both limits and poses closer than a step apart cost no extra step;
-    yaws are unwrapped along the poses. The feet stand at +-step_width / 2 across each centre's
-    yaw, sides alternating from ``first_swing``, and a last step brings the trailing foot
-    beside the leading one at the final pose. Moving sideways, every other footstep would land
-    closer than step_width to the stance foot (the centre moves towards it): such a footstep
-    stops at step_width from the stance foot, across its yaw (as a side step's trailing foot
-    closes in `lateral_plan`). ``initial_feet`` (two Footsteps, one per side), when given,
-    replaces the feet placed around the first pose (e.g. where a previous plan left them).
+    Thesis 4.3.4. Steps are spread evenly so that each keeps within ``step_length`` (half of it
+    sideways) and ``max_step_yaw``; the feet stand at +-step_width / 2 across each centre's yaw,
+    sides alternating from ``first_swing``, and a last step closes the feet at the final pose
+    (docs/chapter2.md#plans-through-poses). ``initial_feet`` (two Footsteps, one per side), when
+    given, replaces the feet placed around the first pose (e.g. where a previous plan left them).
     Raises DataError for a malformed pose list or an infeasible plan (`validate_plan` names
     the step).
     """
@@ -655,24 +621,12 @@ def plan_along_path(path_xy, gait: GaitConfig | None = None, *, start_yaw: float
     """Footsteps that carry the feet's midpoint along a COM path (P x 2, World x-y, m).
 
     The feet start side by side around path[0] facing ``start_yaw`` (default: along the first
-    segment; against it for a negative ``step_length``, which walks backwards). Centre poses
-    advance along the arc length, the feet placed +-step_width / 2 across the path and facing
-    along the segment they stand on (against it, backwards):
-
-    - the path is cut at its sharp corners (vertices turning by more than ``max_step_yaw``, as
-      in an RRT path); each piece is walked in equal steps of at most |step_length|, shorter
-      where the path bends so fast that one step would turn by more than ``max_step_yaw``, the
-      last step of a piece landing on its end;
-    - at a corner, and at the start and the end when ``start_yaw`` / ``final_yaw`` ask for it,
-      the feet turn in place about the centre in equal increments of at most ``max_step_yaw``,
-      two steps each: the foot on the side of the turn opens first, the other closes parallel
-      beside it (one extra step first if the closing foot is due). Turning the outer foot first
-      would swing its toe towards the inner sole (a 1.3 mm gap at 0.2 rad and 78 mm width,
-      against 6.9 mm for opening first);
-    - a last step brings the feet together, facing ``final_yaw`` (default: the last segment).
-
-    ``first_swing`` defaults to the side of the first turn (that foot opens away from the
-    other), else "R". Raises DataError for a malformed path or an infeasible plan.
+    segment; against it for a negative ``step_length``, which walks backwards) and end together
+    facing ``final_yaw`` (default: the last segment). The path is cut at corners sharper than
+    ``max_step_yaw`` and walked in equal steps of at most |step_length|; at corners the feet turn
+    in place, the foot on the side of the turn opening first
+    (docs/chapter2.md#plans-along-a-path). ``first_swing`` defaults to the side of the first
+    turn, else "R". Raises DataError for a malformed path or an infeasible plan.
     """
     gait = (gait or GaitConfig()).validate()
     P = _rows("plan_along_path: path_xy", path_xy, 2, "P x 2 points (m)")

@@ -1,74 +1,15 @@
 """Whole-body inverse kinematics for walking: COM and sole poses -> joint angles (thesis 2.3.4).
 
-The walking pattern generator gives a COM trajectory and the two sole trajectories; this module
-turns them into HOAP-3's 28 joint angles and the floating-base pose.
+- `leg_ik`, `leg_ik_batch`: closed-form IK of one leg (hip yaw, roll, pitch, knee, ankle pitch,
+  roll) from pelvis and sole poses; exact, about 20 us per call or 1-2 us per sample batched.
+  Out-of-reach soles and angles beyond the joint limits raise DataError.
+- `WholeBodyIK`: the pelvis position that puts the COM on target (upper body fixed, pelvis
+  level) by Newton / chord steps with an exact Jacobian, legs from `leg_ik`; 1e-9 m, about
+  0.14 ms per sample along a trajectory.
+- `drake_ik_reference`: the same problem for Drake's ``InverseKinematics`` (SNOPT / IPOPT), a
+  check, 15-40 times slower; `bench_ik` times the routes.
 
-Closed-form leg IK (`leg_ik`, `leg_ik_batch`)
------------------------------------------------
-HOAP-3's three hip axes (yaw z, roll x, pitch y, in that order from the pelvis) intersect at the
-hip H, at HIP_OFFSET = (-0.035, +-0.039, -0.055) in the pelvis frame ``WAIST_LINK``; the knee
-(pitch y) is THIGH = 0.105 below; ankle pitch (y) and roll (x) intersect at the ankle A,
-SHANK = 0.105 below the knee; the sole frame is ANKLE_TO_SOLE = 0.040 below A, with the foot's
-axes. With R_x, R_y, R_z elementary rotations and q1..q6 = hip yaw, hip roll, hip pitch, knee,
-ankle pitch, ankle roll::
-
-    R_WS = R_WP Rz(q1) Rx(q2) Ry(q3 + q4 + q5) Rx(q6)
-    p_WA = p_WS + R_WS (0, 0, ANKLE_TO_SOLE)
-
-so the hip seen from the foot, r = R_WS^T (p_WH - p_WA), depends on the knee and ankle only::
-
-    r = Rx(-q6) Ry(-q5) v,   v = (-THIGH sin q4, 0, SHANK + THIGH cos q4)
-
-- knee: |r|^2 = THIGH^2 + SHANK^2 + 2 THIGH SHANK cos q4 (law of cosines), q4 = acos(.) >= 0
-  (flexion positive, the only branch inside the knee's limits);
-- ankle roll: q6 = atan(r_y / r_z), the branch in (-90, 90] deg that holds its +-24 deg limits
-  (r_z < 0, the hip below the ankle in the foot's frame, happens when knee and ankle fold far);
-- ankle pitch: q5 = atan2(v_x, v_z) - atan2(r_x, w_z), w_z = sign(r_z) sqrt(r_y^2 + r_z^2);
-- hip: R_hip = Rz(q1) Rx(q2) Ry(q3) = R_WP^T R_WS Rx(q6)^T Ry(q4 + q5)^T, whose entries give
-  q2 = asin(R_hip[2, 1]), q1 = atan2(-R_hip[0, 1], R_hip[1, 1]), q3 = atan2(-R_hip[2, 0],
-  R_hip[2, 2]) (cos q2 > 0 inside the hip-roll limits).
-
-It is exact (round trip against Drake's forward kinematics to about 1e-12 rad) and costs about
-20 us per call (scalar code) or 1-2 us per sample vectorised (`leg_ik_batch`). A hip-ankle
-distance above THIGH + SHANK = 0.21 m (or below |THIGH - SHANK|) is out of reach; an angle
-outside the limits of `hoap_drake.robot.joints` (the manual's, 1 degree inside) is refused
-too: both raise DataError naming the foot, the time (the caller's `where`) and the distance or
-the joint.
-
-Whole-body IK (`WholeBodyIK`)
------------------------------
-The upper body (arms, head, waist pitch) is held at a given posture and the pelvis at zero roll
-and pitch and a given yaw; the unknown is the pelvis position p (3). The map
-p -> COM(p) (legs from `leg_ik` for fixed sole targets, then Drake's
-``CalcCenterOfMassPositionInWorld`` on the whole floating-base model with the URDF's masses) is
-solved for COM(p) = target by Newton's method. The 3 x 3 Jacobian is exact, from Drake's
-Jacobians combined with the analytic legs: with the sole fixed, the leg joint rates answer a
-pelvis velocity v_P through J_S,leg qdot_leg = -J_S,base v_P (J_S the sole's 6 x nv spatial
-Jacobian), so::
-
-    dCOM/dp = J_com,base + sum over legs of J_com,leg (-J_S,leg^-1 J_S,base)
-
-(J_com,base = I: translating the base with the joints fixed moves all the mass). Chosen over a
-finite-difference Jacobian because it is exact (quadratic convergence, no step size to tune) and
-costs three Drake Jacobian calls instead of three more evaluations of the composed map. Since the
-map is nearly linear and the Jacobian changes little between neighbouring samples, a solve
-reuses the previous Jacobian (chord steps) while each step still divides the error by at least
-ten, and re-evaluates it otherwise; a solve warm-starts from the previous solution's pelvis
-offset from the COM. Along a trajectory about three chord steps (four COM evaluations) and no
-new Jacobian per sample reach 1e-9 m, about 0.14 ms per sample (`bench_ik` measures it).
-
-The standing posture puts the COM about 12 mm ahead of the ankles (the trunk leans 10 degrees
-at the waist and its COM sits behind the waist axis), so the pelvis of a solution is generally
-not above the COM.
-
-Drake reference (`drake_ik_reference`)
---------------------------------------
-The same problem posed to Drake's ``InverseKinematics`` (COM, sole position and orientation,
-pelvis orientation, fixed upper body) and solved with SNOPT, to check the analytic route. With
-``OrientationConstraint`` (zero angle bound) it agrees to about 1e-6 rad only, a property of that
-constraint's formulation (its gradient vanishes at the solution); with the orientations as
-well-conditioned point constraints it agrees to about 1e-9 rad (the COM tolerance); see its
-docstring. It costs 2-6 ms per sample, 15-40 times the analytic route.
+Derivations and findings: docs/chapter2.md#whole-body-inverse-kinematics
 """
 
 from __future__ import annotations
@@ -676,25 +617,16 @@ def drake_ik_reference(plant: MultibodyPlant, model: ModelInstanceIndex, p_WCom,
                        orientation: str = "constraint", tolerance: float = 1e-10) -> np.ndarray:
     """The whole-body problem posed with Drake's InverseKinematics; returns the plant's q (nq,).
 
-    Constraints: ``ComPositionConstraint`` (its own plant context) on new COM variables bounded
-    to `p_WCom`; a ``PositionConstraint`` on each sole frame's origin; the orientations of both
-    soles and of the pelvis (zero roll and pitch, `pelvis_yaw`); the upper-body joints fixed by
-    bounds to `upper_body`; the joint limits and the unit quaternion (which InverseKinematics
-    adds). No cost: a feasibility problem solved from `q_guess` by SNOPT or IPOPT.
+    COM, both sole poses and the pelvis orientation (zero roll and pitch, `pelvis_yaw`) are
+    constrained, the upper-body joints fixed by bounds to `upper_body`; no cost, solved from
+    `q_guess` by SNOPT or IPOPT.
 
-    Orientation, two formulations:
+    Orientation, two formulations (docs/chapter2.md#drake-reference-ik):
 
-    - ``"constraint"``: Drake's ``OrientationConstraint`` with a zero angle bound. It is the
-      scalar inequality trace(R_err) >= 1 + 2 cos(0) = 3, i.e. 2 (1 - cos theta) <= 0, whose
-      gradient vanishes at theta = 0: a solver meets it to its feasibility tolerance eps with an
-      angle error up to about sqrt(eps), so the answer is only good to about 1e-6 rad (SNOPT)
-      or 1e-4-1e-3 rad (IPOPT).
-    - ``"points"``: the same sole pose as six well-conditioned equalities, position
-      constraints expressed in the target sole frame T: the sole origin at T's origin (3), the
-      point 5 cm along the sole's x axis at y_T = z_T = 0 (2), the point 5 cm along its y axis
-      at z_T = 0 (1); and the pelvis quaternion fixed by bounds. This agrees with the analytic
-      solution to about 1e-9 rad (the analytic COM tolerance, 1e-9 m, over lever arms of a
-      decimetre).
+    - ``"constraint"``: Drake's ``OrientationConstraint`` with a zero angle bound; good to only
+      about 1e-6 rad (SNOPT) or 1e-4-1e-3 rad (IPOPT).
+    - ``"points"``: six well-conditioned position equalities per sole in the target sole frame and
+      the pelvis quaternion fixed by bounds; agrees with the analytic route to about 1e-9 rad.
 
     Raises:
       DataError if the solver does not report success; ModelError for a plant with other

@@ -1,69 +1,18 @@
 """Linear model-predictive control of the ZMP (Wieber 2006; thesis 2.3.3, last paragraph).
 
-The thesis walked HOAP-3 with Wieber's linear MPC rather than Kajita's preview servo: the same
-cart-table model (``preview.cart_table_model``: COM jerk held over each sample period ``T``,
-ZMP ``p = x - zc/g xdd``), but the ZMP is *constrained* to the support polygon (eq. 2.73) over a
-receding horizon instead of only tracked, and a quadratic program is solved at every step.
+The cart-table model of `preview.cart_table_model`, with the ZMP *constrained* to the support
+polygon (eq. 2.73) over a receding horizon: one QP for both axes, jerks as decisions.
 
-The QP (one program for both axes)
-----------------------------------
-Decision variables: the jerks ``U = (u_x(0..H-1), u_y(0..H-1))`` of the ``H`` horizon periods.
-The ZMP is evaluated at ``s = substeps`` equally spaced instants inside each period, at
-``t_n = (n + 1) T / s``, ``n = 0 .. H s - 1`` after the current sample (the current ZMP is
-fixed by the state and is not a decision). With ``Z = Sz x0 + Pz u`` per axis, ``V = Sv x0 + Pv
-u`` the COM velocity at the period ends, the cost is
+- `LinearMpc`: the QP, built once as a ``MathematicalProgram`` and updated every step
+  (Clarabel or OSQP).
+- `mpc_com`: the receding-horizon run over a whole reference, optionally decimated
+  (``mpc_period = r T``), an ``MpcResult``.
 
-    sum_axes  weight_zmp / s ||Z - Z_ref||^2 + weight_jerk ||u||^2 + weight_vel ||V||^2
+Support format (shared with ``walking.footsteps``): ``support`` (K, M, 3), row
+``(a_x, a_y, b)`` meaning ``a_x zmp_x + a_y zmp_y <= b``; padding rows ``(0, 0, 1)``. Keep the
+horizon above about 4 sqrt(zc/g) (a warning is logged otherwise).
 
-(``s = 1`` is Wieber's cost; ``weight_vel`` penalises the COM velocity itself, default off) and
-the constraints are, at every evaluation instant ``n`` and half-plane row ``m``,
-``a_x Z_x(n) + a_y Z_y(n) <= b``: the axes couple only through the half-planes.
-
-The support format (shared with ``walking.footsteps``): an array ``support`` of shape
-``(K, M, 3)``; for sample k, row ``(a_x, a_y, b)`` means ``a_x zmp_x + a_y zmp_y <= b``; unused
-rows are padding ``(0, 0, 1)``. A rotated rectangular sole gives 4 rows, a double-support hull
-more.
-
-Built once, updated every step
-------------------------------
-``LinearMpc`` builds its ``MathematicalProgram`` once (one ``QuadraticCost``, one
-``LinearConstraint``); ``solve`` only calls ``QuadraticCost.UpdateCoefficients`` (new linear
-term from the state and reference; the Hessian is constant) and
-``LinearConstraint.UpdateCoefficients`` (new rows and bounds from the support; padding rows are
-dropped, which that call allows), then the solver (Clarabel by default, or OSQP with
-``eps_abs = eps_rel = 1e-6``; chosen by name). The objective is scaled by a constant so that
-it is O(1) against the solvers' absolute tolerances (see ``_COST_SCALE``).
-
-Receding horizon and decimation
--------------------------------
-``mpc_com`` runs the MPC over a whole reference sampled every ``T``: it solves, applies the
-first jerk, and shifts. With ``mpc_period = r T`` (r an integer) the MPC runs every r samples
-with period ``mpc_period``; the first jerk is held for r samples, which is exactly the coarse
-model, so the COM stays a piecewise cubic and is integrated at ``T``. By default
-(``substeps = r``) the ZMP is tracked and constrained at *every* fine sample of the horizon, so
-the support constraint holds at every output sample; ``substeps = 1`` constrains only the
-coarse instants (cheaper; the ZMP may then cross an edge between them).
-
-The horizon must see far enough: below about 4 sqrt(zc/g) (0.7 s at zc = 0.30 m) the COM can
-diverge while the ZMP rides the support edge (measured: 0.5 s diverged, 0.6 s walked); a
-warning is logged.
-
-Solve time per step (wall, update + solve; 12-step walk, zc = 0.30 m, T = 5 ms, 2 cores;
-medians, noisy by about 50 %): horizon 1.6 s as Wieber (2006) used,
-
-    T_mpc 0.1 s x 16, constrained at the period ends (substeps 1):  Clarabel 0.5-0.9 ms, OSQP 0.5 ms
-    T_mpc 0.1 s x 16, substeps 5 (every 20 ms):                     Clarabel 2.0 ms,     OSQP 1.6 ms
-    T_mpc 0.1 s x 16, substeps 20 (every 5 ms sample):              Clarabel 7.2 ms,     OSQP 5.4 ms
-    T_mpc 0.05 s x 32, substeps 1:                                  Clarabel 2.0 ms,     OSQP 1.5 ms
-    T_mpc 0.05 s x 32, substeps 10 (every sample):                  Clarabel 18 ms,      OSQP 10 ms
-    T_mpc 0.02 s x 80, substeps 1:                                  Clarabel 15 ms,      OSQP 9 ms
-    T 5 ms x 320 (no decimation, 640 variables):                    Clarabel 0.6-0.9 s
-
-so about 1 ms is reached by Wieber's setting (0.1 s x 16, constraints at the period ends; on
-these walks the ZMP still kept 12 mm from every edge at every 5 ms sample, but that is not
-guaranteed). The time is the solver's, on the dense condensed rows; a non-condensed form (the
-states as variables, sparse rows) measured about 2.5x faster with every sample constrained.
-``LinearMpc.solve_times`` and ``MpcResult.solve_time_s`` hold the times of a run.
+Derivations, solve times and findings: docs/chapter2.md#linear-mpc
 """
 
 from __future__ import annotations

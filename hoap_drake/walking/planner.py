@@ -5,12 +5,11 @@ Two methods behind one system, chosen by `PlannerConfig.method`:
   2.64-2.75), one step per sample period T with N samples of preview;
 - ``mpc``: Wieber's linear MPC (`hoap_drake.walking.mpc.LinearMpc`), re-solved every
   `mpc_period` with the ZMP constrained to the support polygons, its first jerk held between
-  solves (so the COM stays the same piecewise cubic).
+  solves.
 
-Timing. The system runs one sample ahead: after its update at t_k its outputs describe the
-sample t_{k+1} (COM state at t_{k+1} and the jerk over [t_{k+1}, t_{k+2}]), which is what a
-consumer updating at t_{k+1} (the WalkingController) needs; at t = 0 they describe t = 0.
-Logged at time t in [t_k, t_{k+1}), they therefore read the plan for t_{k+1}.
+The system runs one sample ahead: after its update at t_k its outputs describe t_{k+1}.
+
+Derivations and findings: docs/chapter2.md#walking-planner
 """
 
 import dataclasses
@@ -75,7 +74,8 @@ class PlannerConfig:
 
 
 class ZmpPreviewPlanner(LeafSystem):
-    """The COM plan of a ZMP reference, stepped every T (module docstring for the timing).
+    """The COM plan of a ZMP reference, stepped every T (outputs one sample ahead; see
+    docs/chapter2.md#planner-timing).
 
     .. pydrake_system::
 

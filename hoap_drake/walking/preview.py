@@ -1,53 +1,16 @@
-"""Cart-table preview control of the ZMP (thesis 2.3.3, eq. 2.64-2.75).
+"""Cart-table preview control of the ZMP (thesis 2.3.3, eq. 2.64-2.75; Kajita et al. 2003).
 
-Kajita et al. (2003) generate the COM trajectory from a ZMP reference with the optimal preview
-servo of Katayama et al. (1985). Per horizontal axis the cart-table model is
+- `cart_table_model`: the discrete cart-table model (eq. 2.71-2.72), COM jerk held over T,
+  ZMP ``p = C x`` with ``C = (1, 0, -zc/g)`` (the printed slips of eq. 2.69-2.72 corrected).
+- `preview_gains`: Katayama's preview-servo gains ``Gi, Gx, Gp`` (cost eq. 2.74, law eq. 2.75).
+- `PreviewController`: the servo one sample at a time, both axes (what a LeafSystem wraps).
+- `preview_com`: the same servo over a whole reference at once (closed form), a
+  ``PreviewResult``.
 
-    d/dt (x, xd, xdd) = [[0, 1, 0], [0, 0, 1], [0, 0, 0]] (x, xd, xdd) + (0, 0, 1) u   (eq. 2.68)
-    p = x - (zc / g) xdd                                                                (eq. 2.64)
+Start and end a reference with a hold of about one preview window. SI units: m, s; jerk in
+m/s^3.
 
-with the COM jerk ``u`` held constant over each sample period ``T`` (so the COM is a cubic
-between samples). Discretised (eq. 2.71-2.72):
-
-    x_{k+1} = A x_k + B u_k,  A = [[1, T, T^2/2], [0, 1, T], [0, 0, 1]],  B = (T^3/6, T^2/2, T)
-    p_k     = C x_k,          C = (1, 0, -zc/g)
-
-Two slips of the printed equations are corrected here (see ``reference/thesis-map.md``):
-eq. 2.69 and 2.72 print ``C = (1, 0, +zc/g)``, which contradicts eq. 2.64 and 2.66 (the table
-tips the other way); and eq. 2.71 prints the last entry of the input vector as ``xddot``; it is
-``T``. The tests check both readings (``C`` against ``p = x - zc/g xdd`` and ``B`` against the
-exact integral of a constant jerk).
-
-The servo (Katayama's incremental form, the cost of eq. 2.74)
--------------------------------------------------------------
-With ``e_k = p_k - p_ref_k`` and the augmented state ``X_k = (e_k, dx_k)``, ``dx_k = x_k -
-x_{k-1}``, the incremental system is
-
-    X_{k+1} = At X_k + Bt du_k - (1, 0, 0, 0) dp_ref_{k+1},
-    At = [[1, C A], [0, A]],  Bt = (C B, B),
-
-and the cost ``sum Qe e^2 + dx' Qx dx + R du^2`` (eq. 2.74) gives, from the discrete algebraic
-Riccati equation ``P`` of ``(At, Bt, diag(Qe, Qx), R)``,
-
-    [Gi, Gx] = (R + Bt' P Bt)^-1 Bt' P At,
-    Gp(j)    = -(R + Bt' P Bt)^-1 Bt' (Ac')^(j-1) P (1, 0, 0, 0)',   Ac = At - Bt [Gi, Gx].
-
-Summing the incremental law over time gives the control law used here (eq. 2.75):
-
-    u_k = -Gi sum_{i<=k} e_i - Gx x_k - sum_{j=1..N} Gp(j) p_ref(k+j).
-
-With this sign convention ``Gi`` and ``Gx`` come out positive and ``Gp(1) = -Gi``; ``Gp(j)``
-is mostly negative and decays to zero over the preview window. Kajita's check (zc = 0.814 m,
-T = 5 ms, Qe = 1, Qx = 0, R = 1e-6) gives Gi = 618.70 and Gx = (72719.4, 21549.6, 177.01).
-
-``preview_com`` runs the same servo as ``PreviewController`` (the step a Drake system calls)
-over a whole reference at once, as a linear recursion in closed form (``_closed_loop``), both
-axes at once (arrays with two columns: x, y). Beyond the
-last sample the reference is held at its last value. Start and end the reference with a hold
-(about one preview window): without one the model ZMP spikes at t = 0 and the COM ends off
-target.
-
-SI units: m, s; jerk in m/s^3.
+Derivations and findings: docs/chapter2.md#preview-control
 """
 
 from __future__ import annotations
@@ -208,9 +171,8 @@ def preview_gains(zc: float, T: float, N: int, Qe: float = 1.0, R: float = 1e-6,
     Returns ``(Gi, Gx (3,), Gp (N,))`` for the control law
     ``u_k = -Gi sum_{i<=k} e_i - Gx x_k - sum_{j=1..N} Gp[j-1] p_ref(k+j)`` with
     ``e_i = C x_i - p_ref(i)``. ``Qe`` weights the ZMP error, ``R`` the jerk increment and
-    ``Qx`` (a scalar or 3x3) the state increment. Kajita's check: zc = 0.814 m, T = 5 ms,
-    R = 1e-6 gives ``Gi = 618.70``, ``Gx = (72719.4, 21549.6, 177.01)`` (all positive in this
-    convention) and ``Gp[0] = -Gi``. Raises ``ModelError`` for bad parameters.
+    ``Qx`` (a scalar or 3x3) the state increment. Kajita's check values:
+    docs/chapter2.md#the-servo. Raises ``ModelError`` for bad parameters.
     """
     A, B, C = cart_table_model(zc, T, g)
     N = _positive_int("N (preview samples)", N, "320 (1.6 s at T = 5 ms)")
@@ -337,16 +299,8 @@ def _states_to_result(states: np.ndarray, jerk: np.ndarray, C: np.ndarray) -> Pr
 def _closed_loop(ctrl: PreviewController, ref: np.ndarray, padded: np.ndarray, x0: np.ndarray):
     """The servo of ``PreviewController._step`` run over the whole reference at once.
 
-    With s_k = (x_k, e_{k-1}) (the state and the error sum before sample k) and the preview
-    feed-forward f_k = -sum_j Gp(j) p_ref(k+j) (one correlation over the reference), the
-    servo is the linear recursion
-
-        s_{k+1} = M s_k + (B; 0) w_k - (0; 1) p_ref(k),   w_k = Gi p_ref(k) + f_k,
-        M = [[A - B (Gi C + Gx), -B Gi], [C, 1]],          u_k = [-(Gi C + Gx), -Gi] s_k + w_k,
-
-    which runs in the eigenbasis of M as four decoupled first-order recursions (``lfilter``,
-    complex poles), q_{k+1} = lambda q_k + g_k: exact up to rounding (checked against the
-    one-sample servo to 1e-10 m in the tests) and free of the per-sample Python loop.
+    A linear recursion in the state and error sum, run in the eigenbasis of its matrix as four
+    first-order ``lfilter`` recursions (docs/chapter2.md#closed-form-run-over-a-whole-reference).
     Returns (states (K, 3, 2), jerk (K, 2)).
     """
     A, B, C = ctrl.A, ctrl.B, ctrl.C
