@@ -1,38 +1,20 @@
 """Differential Evolution over a Drake ``MathematicalProgram``, and Drake NLP refinement.
 
 The thesis solves every optimisation of chapters 3-5 with Differential Evolution (Storn and
-Price 1997). Here a problem is *posed* as a ``pydrake.solvers.MathematicalProgram`` (decision
-variables with bounds, costs, constraints) and *solved* by ``scipy.optimize.differential_evolution``
-through ``solve_de``; ``refine_with_nlp`` then hands the DE answer to a Drake NLP solver (SNOPT or
-IPOPT) as the initial guess.
+Price 1997). A problem is posed as a ``MathematicalProgram`` (bounded variables, costs,
+constraints) and solved by ``scipy.optimize.differential_evolution``:
 
-What the adapter reads from the program
----------------------------------------
-- Search box: the ``BoundingBoxConstraint``s. Every decision variable needs a finite lower and
-  upper bound (DE samples the box); otherwise ``ConfigError`` names the variable.
-- Costs (summed): ``LinearCost`` and ``QuadraticCost`` are evaluated over the whole population
-  with one matrix product; costs added with ``add_vectorized_cost`` call their batch function
-  once per population; any other cost falls back to ``evaluator().Eval`` candidate by candidate.
-- Constraints: ``LinearConstraint`` / ``LinearEqualityConstraint`` by a matrix product;
-  ``add_vectorized_constraint`` ones by their batch function; others candidate by candidate.
+- ``solve_de(prog, DeOptions)`` -> ``DeResult``; raises ``InfeasibleProgramError`` when the
+  best final candidate violates a constraint (``require_feasible=False`` returns it instead).
+- ``add_vectorized_cost``, ``add_vectorized_constraint``: costs / constraints evaluated over a
+  whole population in one call; ``RowCache`` memoises a shared simulation per candidate.
+- ``program_bounds``, ``evaluate_population``: the search box and the population's costs and
+  violations.
+- ``refine_with_nlp``: SNOPT / IPOPT from the DE answer -> ``RefineResult``.
 
-Constraint handling: scipy's own ``NonlinearConstraint`` (no penalty weights). scipy's DE then
-applies Lampinen's feasibility rules: a feasible trial beats an infeasible one, two feasible ones
-compare by cost, and an infeasible trial replaces an infeasible parent only if it violates no
-constraint component more. The objective is only evaluated on feasible candidates. With
-``vectorized=True`` scipy calls the constraints on the whole trial population and the cost on
-its feasible subset; problem code that computes both from one simulation should memoise per
-candidate row (``RowCache``) so each candidate is simulated once.
+Every variable needs finite bounds (``ConfigError`` otherwise); seeds are explicit.
 
-No feasible candidate: if the best member at the end still violates a constraint,
-``solve_de`` raises ``InfeasibleProgramError`` naming the constraint that binds (the largest
-violation at the best candidate, in that constraint's own units) and how much of the final
-population violates each constraint (``require_feasible=False`` returns the result instead).
-
-Seeds are explicit: ``DeOptions.seed`` seeds both the initial Latin-hypercube population (drawn
-here, so ``population_size`` is the exact number of members) and scipy's mutation generator.
-``updating='deferred'`` is used (required for ``vectorized``), so one generation is one call
-of each batch function.
+Derivations and findings: docs/optimisation.md#differential-evolution-adapter
 """
 
 from __future__ import annotations
@@ -479,9 +461,9 @@ def _infeasible_message(description, violations_best, population_violations) -> 
 def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeResult:
     """Minimise the program's total cost by Differential Evolution subject to its constraints.
 
-    See the module docstring for what is read from ``prog``. Raises ``InfeasibleProgramError``
-    (unless ``require_feasible`` is false) when the best final candidate violates a constraint,
-    naming the binding constraint.
+    What is read from ``prog``: docs/optimisation.md#what-the-adapter-reads-from-the-program.
+    Raises ``InfeasibleProgramError`` (unless ``require_feasible`` is false) when the best final
+    candidate violates a constraint, naming the binding constraint.
     """
     if not isinstance(options, DeOptions):
         raise ConfigError(f"options: expected a DeOptions, got {type(options).__name__}")
