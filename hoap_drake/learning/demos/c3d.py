@@ -1,0 +1,244 @@
+"""C3D motion-capture files (ezc3d): marker trajectories in, marker trajectories out; gaps.
+
+Reading (``read_c3d_markers``)
+------------------------------
+- the frame rate from the file (``POINT:RATE``, else the header), checked against an expected
+  rate when the caller has one (the participant's sidecar);
+- the unit from ``POINT:UNITS`` (``mm``, ``cm`` or ``m``; anything else, or no unit, is a
+  ``DataError``), coordinates converted to metres;
+- labels from ``POINT:LABELS`` (and ``LABELS2`` ...), mapped to canonical names through a
+  ``MarkerMap``; missing required markers are named in the error;
+- occluded samples: NaN coordinates or a negative residual (the C3D convention) become NaN.
+
+Gaps (``fill_gaps``)
+--------------------
+A run of missing samples up to ``max_gap_s`` (default 0.1 s, 24 frames at 240 Hz) is filled
+by a cubic spline through all the marker's valid samples (``scipy.interpolate.CubicSpline``,
+not-a-knot); a short gap touching the start or the end is held at the nearest valid sample
+(a spline would extrapolate). A longer gap rejects the trial: ``TrialRejected`` (a
+``DataError``) says which marker, where and how long.
+
+Writing (``write_c3d_markers``): ezc3d, coordinates in mm, ``POINT:UNITS = mm``, optional
+``SUBJECTS:NAMES``; written to a temporary file and renamed (atomic).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from hoap_drake.io import write_atomic
+from hoap_drake.errors import DataError
+from hoap_drake.learning.demos.markers import MARKERS, REQUIRED, MarkerMap
+
+__all__ = [
+    "UNIT_SCALE",
+    "DEFAULT_MAX_GAP_S",
+    "MIN_FRAME_RATE_HZ",
+    "C3dMarkers",
+    "TrialRejected",
+    "read_c3d_markers",
+    "write_c3d_markers",
+    "fill_gaps",
+]
+
+#: Units a C3D file may declare, and their size in m.
+UNIT_SCALE = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+DEFAULT_MAX_GAP_S = 0.1
+#: Below this the 3-link dynamics (second derivatives) cannot be estimated meaningfully.
+MIN_FRAME_RATE_HZ = 50.0
+
+
+class TrialRejected(DataError):
+    """A trial cannot be used (e.g. a marker occluded for too long); the message says why."""
+
+
+@dataclasses.dataclass
+class C3dMarkers:
+    """Marker trajectories of one file: ``positions[name]`` ``(F, 3)`` in m, NaN where missing."""
+
+    path: Path
+    rate: float
+    unit: str
+    positions: dict[str, np.ndarray]
+    subject: str | None
+    labels_in_file: tuple[str, ...]
+
+    @property
+    def frames(self) -> int:
+        return next(iter(self.positions.values())).shape[0]
+
+
+def _param(params, group: str, name: str):
+    try:
+        return params[group][name]["value"]
+    except (KeyError, TypeError):
+        return None
+
+
+def _labels(params) -> list[str]:
+    labels = []
+    for key in ("LABELS", "LABELS2", "LABELS3", "LABELS4"):
+        value = _param(params, "POINT", key)
+        if value is None:
+            continue
+        labels.extend(str(v).strip() for v in value)
+    return labels
+
+
+def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = None, *,
+                     required: Sequence[str] = REQUIRED,
+                     expected_rate: float | None = None) -> C3dMarkers:
+    """Read the 21-marker set from a C3D file (see the module docstring). Raises ``DataError``."""
+    import ezc3d
+
+    path = Path(path)
+    marker_map = marker_map or MarkerMap()
+    if not path.is_file():
+        raise DataError(f"{path}: C3D file not found")
+    try:
+        c3d = ezc3d.c3d(str(path))
+    except Exception as exc:  # ezc3d raises plain RuntimeError / IOError for bad files
+        raise DataError(f"{path}: not a readable C3D file ({exc}); re-export it") from None
+    params = c3d["parameters"]
+    rate_value = _param(params, "POINT", "RATE")
+    rate = float(np.asarray(rate_value).reshape(-1)[0]) if rate_value is not None and \
+        np.size(rate_value) else float(c3d["header"]["points"]["frame_rate"])
+    if not (math.isfinite(rate) and rate > 0):
+        raise DataError(f"{path}: POINT:RATE is {rate}; the file must state a positive frame rate")
+    if rate < MIN_FRAME_RATE_HZ:
+        raise DataError(
+            f"{path}: frame rate {rate:g} Hz is below {MIN_FRAME_RATE_HZ:g} Hz, too slow to "
+            f"estimate accelerations; record at 100-240 Hz"
+        )
+    if expected_rate is not None and abs(rate - float(expected_rate)) > 1e-6 * max(1.0, rate):
+        raise DataError(
+            f"{path}: frame rate {rate:g} Hz differs from the participant's stated "
+            f"{float(expected_rate):g} Hz; fix the file or the participant's sidecar"
+        )
+    unit_value = _param(params, "POINT", "UNITS")
+    unit = str(unit_value[0]).strip().lower() if unit_value is not None and len(unit_value) else ""
+    if unit not in UNIT_SCALE:
+        raise DataError(
+            f"{path}: POINT:UNITS is {unit or 'missing'!r}; expected one of "
+            f"{', '.join(UNIT_SCALE)} (set it when exporting the C3D)"
+        )
+    labels = _labels(params)
+    points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, n, F)
+    if points.ndim != 3 or points.shape[1] != len(labels):
+        raise DataError(
+            f"{path}: {points.shape[1] if points.ndim == 3 else 0} point tracks but "
+            f"{len(labels)} labels; the file is inconsistent, re-export it"
+        )
+    if points.shape[2] < 2:
+        raise DataError(f"{path}: only {points.shape[2]} frame(s); a trial needs a motion")
+    residuals = None
+    meta = c3d["data"].get("meta_points") if hasattr(c3d["data"], "get") else None
+    if meta is not None and "residuals" in meta:
+        res = np.asarray(meta["residuals"], dtype=float)
+        if res.ndim == 3 and res.shape[1:] == points.shape[1:]:
+            residuals = res[0]
+    index = {label: i for i, label in enumerate(labels)}
+    missing = [name for name in required if marker_map.label(name) not in index]
+    if missing:
+        names = ", ".join(f"{n} (label {marker_map.label(n)!r})" for n in missing)
+        raise DataError(
+            f"{path}: missing required marker(s) {names}; the file has "
+            f"{', '.join(labels) or 'no labels'}; map the labels with a markers.json table"
+        )
+    scale = UNIT_SCALE[unit]
+    positions = {}
+    for name in MARKERS:
+        label = marker_map.label(name)
+        if label not in index:
+            continue
+        i = index[label]
+        xyz = points[:3, i, :].T * scale
+        if residuals is not None:
+            xyz[residuals[i] < 0] = np.nan
+        positions[name] = xyz
+    subj = _param(params, "SUBJECTS", "NAMES")
+    subject = str(subj[0]).strip() if subj is not None and len(subj) else None
+    return C3dMarkers(path=path, rate=rate, unit=unit, positions=positions, subject=subject,
+                      labels_in_file=tuple(labels))
+
+
+def write_c3d_markers(path: str | os.PathLike, rate: float, positions: Mapping[str, np.ndarray],
+                      marker_map: MarkerMap | None = None, *, subject: str | None = None,
+                      unit: str = "mm") -> Path:
+    """Write marker trajectories (canonical name -> ``(F, 3)`` in m, NaN = occluded) to C3D."""
+    import ezc3d
+
+    if unit not in UNIT_SCALE:
+        raise DataError(f"unit: expected one of {', '.join(UNIT_SCALE)}, got {unit!r}")
+    marker_map = marker_map or MarkerMap()
+    names = list(positions)
+    frames = {np.asarray(positions[n]).shape for n in names}
+    if len(frames) != 1 or len(next(iter(frames))) != 2 or next(iter(frames))[1] != 3:
+        raise DataError(f"positions: expected arrays of one shape (F, 3), got {sorted(frames)}")
+    f = next(iter(frames))[0]
+    data = np.ones((4, len(names), f))
+    for i, n in enumerate(names):
+        data[:3, i, :] = np.asarray(positions[n], dtype=float).T / UNIT_SCALE[unit]
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate)]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = [marker_map.label(n) for n in names]
+    c3d["data"]["points"] = data
+    c3d.add_parameter("POINT", "UNITS", unit)
+    if subject is not None:
+        c3d.add_parameter("SUBJECTS", "NAMES", [subject])
+    return write_atomic(Path(path), c3d.write, suffix=".c3d")
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, end)`` index runs where ``mask`` is true."""
+    padded = np.concatenate([[False], mask, [False]])
+    diff = np.diff(padded.astype(int))
+    return list(zip(np.flatnonzero(diff == 1), np.flatnonzero(diff == -1)))
+
+
+def fill_gaps(positions: Mapping[str, np.ndarray], rate: float, *,
+              max_gap_s: float = DEFAULT_MAX_GAP_S, where: str = "trial"):
+    """Fill short gaps (see the module docstring); returns ``(filled dict, gaps list)``.
+
+    ``gaps`` lists ``(marker, first_frame, frames)``. Raises ``TrialRejected`` for a gap longer
+    than ``max_gap_s`` or a marker with fewer than 4 valid samples.
+    """
+    max_frames = int(math.floor(max_gap_s * rate + 1e-9))
+    filled = {}
+    gaps = []
+    for name, xyz in positions.items():
+        xyz = np.array(xyz, dtype=float)
+        missing = ~np.all(np.isfinite(xyz), axis=1)
+        if not missing.any():
+            filled[name] = xyz
+            continue
+        runs = _runs(missing)
+        for start, end in runs:
+            n = end - start
+            if n > max_frames:
+                raise TrialRejected(
+                    f"{where}: marker {name} is missing for {n} frames ({n / rate:.3f} s) from "
+                    f"t = {start / rate:.3f} s, longer than the {max_gap_s:g} s that can be "
+                    f"filled; the trial is rejected"
+                )
+            gaps.append((name, int(start), int(n)))
+        valid = np.flatnonzero(~missing)
+        if valid.size < 4:
+            raise TrialRejected(f"{where}: marker {name} has fewer than 4 valid samples")
+        spline = CubicSpline(valid, xyz[valid], axis=0)
+        for start, end in runs:
+            if start == 0:
+                xyz[start:end] = xyz[end]
+            elif end == xyz.shape[0]:
+                xyz[start:end] = xyz[start - 1]
+            else:
+                xyz[start:end] = spline(np.arange(start, end))
+        filled[name] = xyz
+    return filled, gaps

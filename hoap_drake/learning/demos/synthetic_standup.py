@@ -1,0 +1,299 @@
+"""Synthetic sit-to-stand demonstrations, written as real C3D files with the 21 markers.
+
+The thesis' motion capture (8 participants x 20 trials, Qualisys, 240 Hz; table 3.2, fig.
+3.10) is not public, so ``write_synthetic_demonstrations`` makes a stand-in with the same shape:
+8 participants with the weights and heights of table 3.2, 20 trials each at 240 Hz, the
+21-marker set, one sidecar per participant. It is deterministic for a seed. **It is synthetic**:
+a kinematic model of a human rising from a chair, not anyone's recorded motion.
+
+The model
+---------
+Body: segment lengths from the height with average anthropometric proportions (Drillis and
+Contini, as tabulated by Winter: ankle height 0.039 H, ankle-knee 0.246 H, knee-hip 0.245 H,
+hip-shoulder 0.288 H, upper arm 0.186 H, forearm 0.146 H), each scaled by a per-person factor
+(2 % spread); foot length 0.14 H (the thesis' human foot / height ratio, 3.5.3).
+
+Motion, in absolute sagittal angles of shank, thigh and trunk (the chain's ``q1, q2, q3``), over
+a normalised rise phase ``s`` of a rise lasting ``D`` seconds (1.7-2.3 s, the natural speed;
+a person's mean drawn from 1.85-2.15 s, trials spread 0.06 s around it), built from
+minimum-jerk transitions ``m(s; a, b)`` (0 before ``a``, 1 after ``b``), after the phases of
+Schenkman et al. (1990):
+
+1. flexion momentum (s = 0 to about 0.38): the trunk pitches forward from about 8 degrees to a
+   peak lean of about 40 degrees (person 36-44, trial +-2.5);
+2. momentum transfer (around seat-off, s about 0.33): the shank rotates forward by about 8
+   degrees (ankle dorsiflexion, peak at s about 0.43) while the trunk's flexion is braked and
+   the thigh starts to rise (from s about 0.26, as the seat unloads);
+3. extension (to s = 1): the thigh rises from nearly horizontal (about -84 degrees) to upright,
+   the trunk (by s = 0.97) and the shank return near vertical;
+4. stabilisation (s > 0.95): a small damped sway (about 1 degree, 1.2 Hz, 0.4 s decay) of the
+   shank and trunk into quiet standing.
+
+These timings keep the 3-link model's ZMP (eq. 2.55, appendix-B masses) physically sensible:
+behind the heel while seated (the chair is not modelled, as in thesis fig. 3.5), then on the
+foot from about two thirds of the rise to the end, without overshooting the toe (a shorter
+extension, s = 0.33 to 0.9, drove the ZMP 4 cm past the toe for 0.2 s: a human would fall).
+
+Each trial starts with 0.3-0.7 s of quiet sitting and ends with 0.8-1.2 s of quiet standing, so
+the trials differ in length (hence the time normalisation). Person-to-person variability: body
+proportions, seated and standing postures (+-2 degrees), rise speed and lean; trial-to-trial:
+duration, lean, phase timing (+-0.02), postures (+-1 degree). The arms hang from the shoulders
+and swing forward up to about 30 degrees with the trunk's flexion.
+
+Markers: the joint centres of the model placed in a lab frame (z up, the participant facing a
+random heading within +-11 degrees), with bilateral offsets for each marker (feet about
+0.17 H apart, etc.), pelvis and thorax markers rigid with the trunk; Gaussian noise of 1 mm per
+coordinate; in 15 % of the trials one marker is occluded for 5 to 19 frames (at most 0.08 s,
+short enough to be filled), written as NaN. Heels are not marked, as in the thesis' set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hoap_drake.errors import ConfigError
+from hoap_drake.io import write_json_atomic
+from hoap_drake.learning.demos.c3d import write_c3d_markers
+from hoap_drake.learning.demos.demonstrations import SIDECAR
+from hoap_drake.learning.demos.markers import MARKERS, MarkerMap
+
+__all__ = [
+    "TABLE_3_2",
+    "SyntheticConfig",
+    "SyntheticTrial",
+    "synthetic_participant_body",
+    "synthetic_trial",
+    "write_synthetic_demonstrations",
+]
+
+#: Thesis table 3.2: participant, weight (kg), height (m).
+TABLE_3_2 = (
+    (1, 68.3, 1.79), (2, 60.9, 1.68), (3, 78.1, 1.82), (4, 75.2, 1.75),
+    (5, 83.4, 1.84), (6, 99.0, 1.88), (7, 81.0, 1.85), (8, 67.8, 1.71),
+)
+
+_DESCRIPTION = (
+    "synthetic sit-to-stand demonstrations (hoap_drake.learning.synthetic): a kinematic model of "
+    "a human rising from a chair (flexion momentum, momentum transfer, extension, "
+    "stabilisation), not recorded motion"
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class SyntheticConfig:
+    """What to generate: participants ``(number, weight kg, height m)``, trials each, rate,
+    marker noise (m), occlusion probability per trial, seed."""
+
+    participants: tuple = TABLE_3_2
+    trials_per_participant: int = 20
+    rate_hz: float = 240.0
+    marker_noise_m: float = 0.001
+    occlusion_probability: float = 0.15
+    seed: int = 0
+
+    def __post_init__(self):
+        if not self.participants:
+            raise ConfigError("SyntheticConfig.participants: give at least one participant")
+        for row in self.participants:
+            if len(row) != 3 or not (20 <= row[1] <= 300 and 1.0 <= row[2] <= 2.5):
+                raise ConfigError(
+                    f"SyntheticConfig.participants: {row!r} is not (number, weight kg, height m)"
+                )
+        if int(self.trials_per_participant) < 1:
+            raise ConfigError("SyntheticConfig.trials_per_participant: expected at least 1")
+        if not self.rate_hz >= 60:
+            raise ConfigError(f"SyntheticConfig.rate_hz: expected at least 60 Hz, got {self.rate_hz}")
+        if self.marker_noise_m < 0 or not 0 <= self.occlusion_probability <= 1:
+            raise ConfigError("SyntheticConfig: noise must be >= 0 and probability in [0, 1]")
+
+
+@dataclasses.dataclass
+class _Body:
+    height: float
+    ankle_height: float
+    shank: float
+    thigh: float
+    trunk: float
+    upper_arm: float
+    forearm: float
+    foot: float
+    heading: float
+    lab_offset: np.ndarray
+    style: dict
+
+
+@dataclasses.dataclass
+class SyntheticTrial:
+    """One generated trial: ``t`` ``(F,)``, true angles ``q`` ``(F, 3)`` and the markers
+    (canonical name -> ``(F, 3)`` m in the lab frame, NaN where occluded)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    markers: dict[str, np.ndarray]
+    rise_s: float
+    onset_s: float
+    occluded: tuple | None
+
+
+def synthetic_participant_body(height: float, rng: np.random.Generator) -> _Body:
+    """A person's proportions and standing-up style (see the module docstring)."""
+    def scaled(ratio):
+        return ratio * height * (1.0 + 0.02 * rng.standard_normal())
+
+    d = math.radians
+    style = {
+        "rise": rng.uniform(1.85, 2.15),
+        "lean": d(rng.uniform(36.0, 44.0)),
+        "q_seat": np.array([d(12.0), d(-84.0), d(8.0)]) + d(2.0) * rng.standard_normal(3),
+        "q_stand": np.array([d(4.0), d(-1.0), d(2.0)]) + d(1.0) * rng.standard_normal(3),
+        "arm_swing": d(rng.uniform(20.0, 35.0)),
+    }
+    return _Body(
+        height=height, ankle_height=scaled(0.039), shank=scaled(0.246), thigh=scaled(0.245),
+        trunk=scaled(0.288), upper_arm=scaled(0.186), forearm=scaled(0.146),
+        foot=0.14 * height * (1.0 + 0.02 * rng.standard_normal()),
+        heading=rng.uniform(-0.2, 0.2),
+        lab_offset=np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), 0.0]),
+        style=style,
+    )
+
+
+def _mj(s, a, b):
+    """Minimum-jerk transition from 0 (s <= a) to 1 (s >= b)."""
+    u = np.clip((s - a) / (b - a), 0.0, 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+def _angles(t, onset, rise, q_seat, q_stand, lean, timing):
+    s = (t - onset) / rise
+    peak, seat_off = timing
+    q1m = q_seat[0] + math.radians(8.0)
+    q1 = (q_seat[0] + (q1m - q_seat[0]) * _mj(s, 0.12, seat_off + 0.1)
+          - (q1m - q_stand[0]) * _mj(s, seat_off + 0.1, 1.0))
+    q2 = q_seat[1] + (q_stand[1] - q_seat[1]) * _mj(s, seat_off - 0.07, 1.0)
+    q3 = (q_seat[2] + (lean - q_seat[2]) * _mj(s, 0.0, peak)
+          - (lean - q_stand[2]) * _mj(s, peak, 0.97))
+    ts = np.clip(t - (onset + 0.95 * rise), 0.0, None)
+    sway = math.radians(1.0) * np.exp(-ts / 0.4) * np.sin(2.0 * math.pi * 1.2 * ts)
+    q1 = q1 + 0.6 * sway
+    q3 = q3 - sway
+    return np.column_stack([q1, q2, q3]), s
+
+
+def _rot(q, a, b):
+    """Vector (forward a, up b) of a body rigid with a link at absolute angle q."""
+    return a * np.cos(q) + b * np.sin(q), -a * np.sin(q) + b * np.cos(q)
+
+
+def synthetic_trial(body: _Body, rng: np.random.Generator, rate: float = 240.0,
+                    noise: float = 0.001, occlusion_probability: float = 0.15) -> SyntheticTrial:
+    """Generate one trial for ``body`` (see the module docstring)."""
+    st = body.style
+    d = math.radians
+    rise = float(np.clip(st["rise"] + 0.06 * rng.standard_normal(), 1.7, 2.3))
+    onset = rng.uniform(0.3, 0.7)
+    tail = rng.uniform(0.8, 1.2)
+    lean = st["lean"] + d(2.5) * rng.standard_normal()
+    q_seat = st["q_seat"] + d(1.0) * rng.standard_normal(3)
+    q_stand = st["q_stand"] + d(1.0) * rng.standard_normal(3)
+    peak = 0.38 + 0.02 * rng.standard_normal()
+    timing = (peak, peak - 0.05)
+    n = int(round((onset + rise + tail) * rate)) + 1
+    t = np.arange(n) / rate
+    q, s = _angles(t, onset, rise, q_seat, q_stand, lean, timing)
+    H = body.height
+    # Sagittal joint centres (forward, up), ankle joint at (0, ankle height).
+    ax, az = np.zeros(n), np.full(n, body.ankle_height)
+    kx, kz = ax + body.shank * np.sin(q[:, 0]), az + body.shank * np.cos(q[:, 0])
+    hx, hz = kx + body.thigh * np.sin(q[:, 1]), kz + body.thigh * np.cos(q[:, 1])
+    sx, sz = hx + body.trunk * np.sin(q[:, 2]), hz + body.trunk * np.cos(q[:, 2])
+    swing = d(8.0) + st["arm_swing"] * np.sin(np.pi * np.clip(s / 0.6, 0.0, 1.0)) ** 2
+    ex, ez = sx + body.upper_arm * np.sin(swing), sz - body.upper_arm * np.cos(swing)
+    wx, wz = ex + body.forearm * np.sin(swing + d(25.0)), ez - body.forearm * np.cos(swing + d(25.0))
+    L = body.foot
+    sag = {
+        "ANKLE": (ax, az, 0.088 * H),
+        "MT1": (np.full(n, 0.49 * L), np.full(n, 0.02), 0.070 * H),
+        "MT5": (np.full(n, 0.40 * L), np.full(n, 0.02), 0.100 * H),
+        "KNEE": (kx, kz, 0.090 * H),
+        "HIP": (hx, hz, 0.095 * H),
+        "SHOULDER": (sx, sz, 0.130 * H),
+        "ELBOW": (ex, ez, 0.150 * H),
+        "WRIST": (wx, wz, 0.140 * H),
+    }
+    asis = _rot(q[:, 2], 0.06 * H, 0.05 * H)
+    psis = _rot(q[:, 2], -0.07 * H, 0.06 * H)
+    c7 = _rot(q[:, 2], -0.035 * H, 0.03 * H)
+    sag["ASIS"] = (hx + asis[0], hz + asis[1], 0.070 * H)
+    sag["PSIS"] = (hx + psis[0], hz + psis[1], 0.030 * H)
+    fwd = np.array([math.cos(body.heading), math.sin(body.heading), 0.0])
+    lat = np.array([-math.sin(body.heading), math.cos(body.heading), 0.0])
+    up = np.array([0.0, 0.0, 1.0])
+
+    def place(x, z, y):
+        return (body.lab_offset + x[:, None] * fwd + y * lat + z[:, None] * up
+                + noise * rng.standard_normal((n, 3)))
+
+    markers = {}
+    for site, (x, z, half) in sag.items():
+        markers[f"R_{site}"] = place(x, z, -half)
+        markers[f"L_{site}"] = place(x, z, +half)
+    markers["C7"] = place(sx + c7[0], sz + c7[1], 0.0)
+    markers = {name: markers[name] for name in MARKERS}
+    occluded = None
+    if rng.random() < occlusion_probability:
+        name = MARKERS[int(rng.integers(len(MARKERS)))]
+        length = int(rng.integers(5, min(20, int(0.08 * rate)) + 1))
+        start = int(rng.integers(int(0.2 * n), int(0.8 * n)))
+        markers[name][start:start + length] = np.nan
+        occluded = (name, start, length)
+    return SyntheticTrial(t=t, q=q, markers=markers, rise_s=rise, onset_s=onset, occluded=occluded)
+
+
+def write_synthetic_demonstrations(out: str | os.PathLike,
+                                   config: SyntheticConfig = SyntheticConfig(), *,
+                                   marker_map: MarkerMap | None = None) -> dict:
+    """Write the synthetic set to ``out`` (layout of ``demonstrations``); returns a summary.
+
+    Every participant gets ``participant.json`` (with ``"synthetic": true``) and
+    ``trialNN.c3d``; ``out/demonstrations.json`` describes the set. Deterministic for
+    ``config.seed``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    marker_map = marker_map or MarkerMap()
+    root = np.random.default_rng(int(config.seed))
+    seeds = root.integers(2**63, size=len(config.participants))
+    summary = {"synthetic": True, "description": _DESCRIPTION, "seed": int(config.seed),
+               "rate_hz": float(config.rate_hz), "participants": []}
+    for (number, weight, height), seed in zip(config.participants, seeds):
+        rng = np.random.default_rng(int(seed))
+        body = synthetic_participant_body(float(height), rng)
+        folder = out / f"participant{int(number):02d}"
+        name = f"participant{int(number):02d}"
+        trials = []
+        for k in range(int(config.trials_per_participant)):
+            trial = synthetic_trial(body, rng, config.rate_hz, config.marker_noise_m,
+                                    config.occlusion_probability)
+            path = write_c3d_markers(folder / f"trial{k + 1:02d}.c3d", config.rate_hz,
+                                     trial.markers, marker_map, subject=name)
+            trials.append({"file": path.name, "rise_s": round(trial.rise_s, 4),
+                           "frames": int(trial.t.size),
+                           "occluded": None if trial.occluded is None else
+                           {"marker": trial.occluded[0], "first_frame": trial.occluded[1],
+                            "frames": trial.occluded[2]}})
+        write_json_atomic(folder / SIDECAR, {
+            "participant": int(number), "name": name, "weight_kg": float(weight),
+            "height_m": float(height), "frame_rate_hz": float(config.rate_hz),
+            "trials": int(config.trials_per_participant), "synthetic": True,
+        })
+        summary["participants"].append({"participant": int(number), "folder": folder.name,
+                                        "weight_kg": float(weight), "height_m": float(height),
+                                        "trials": trials})
+    write_json_atomic(out / "demonstrations.json", summary)
+    return summary

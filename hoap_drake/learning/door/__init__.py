@@ -1,0 +1,1 @@
+"""Thesis chapter 4: opening a door (GMR, behaviour selector, sequential imitation / innovation)."""

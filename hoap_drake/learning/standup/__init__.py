@@ -1,0 +1,1 @@
+"""Thesis chapter 3: standing up from a chair by reward imitation and innovation."""

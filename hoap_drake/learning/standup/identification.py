@@ -1,0 +1,142 @@
+"""Identification of HOAP-3's 3-link model from the real stand-up recording (thesis 3.4.1).
+
+Differential Evolution over ``(l1, l2, l3, m1, m2, m3)`` minimising the mean absolute error
+between the model ZMP (eq. 2.55, point masses) and the ZMP measured by the feet's force sensors,
+subject to ``|tau| <= 9 N m`` (eq. 2.34 reading) over the whole recording (thesis table 3.1,
+fig. 3.4). Posed as a ``MathematicalProgram`` (six bounded variables, one vectorised cost, one
+vectorised constraint) and solved through ``hoap_drake.optim.solve_de``; the whole population's
+ZMPs are one broadcast over ``(S, N)``.
+
+Settings follow the recording's own run (README of the data: population 15, 300 generations,
+F = CR = 0.8, best/1/exp). Bounds: lengths 0.05-0.5 m, masses 0.05-8.8 kg (8.8 kg is the whole
+robot); the recording's README says its bounds were "each initial guess +-1", guesses not given.
+
+The mass scale is not identifiable from the ZMP
+-----------------------------------------------
+The point-mass ZMP depends on the masses only through their ratios: multiplying all three by
+``c`` leaves it unchanged, and multiplies every torque by ``c``. So the ZMP fit fixes the lengths
+and the mass *ratios*, and the torque bound only caps the scale. We report the masses scaled so
+that the peak ``|tau|`` equals the 9 N m bound (the constraint binds), which is where the
+thesis' own answer sits (its table 3.1 parameters give a knee peak of 8.99 N m on this
+recording), and the raw DE masses beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from hoap_drake.errors import ConfigError
+from hoap_drake.learning.demos.chain import chain_torques, chain_zmp
+from hoap_drake.optim.de import DeOptions, add_vectorized_constraint, add_vectorized_cost, solve_de
+from hoap_drake.robot.recording import load_hoap3_standup, smooth_derivatives
+from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
+
+__all__ = [
+    "IDENTIFICATION_BOUNDS",
+    "IdentificationResult",
+    "identification_program",
+    "identify_hoap3",
+    "identify_chain",
+    "zmp_fit",
+]
+
+#: (lower, upper) for (l1, l2, l3) in m and (m1, m2, m3) in kg.
+IDENTIFICATION_BOUNDS = (np.array([0.05, 0.05, 0.05, 0.05, 0.05, 0.05]),
+                         np.array([0.5, 0.5, 0.5, 8.8, 8.8, 8.8]))
+
+
+@dataclasses.dataclass
+class IdentificationResult:
+    """Identified parameters and the fit's figures (SI units)."""
+
+    params: TriplePendulumParams
+    raw_masses: np.ndarray
+    zmp_mae_m: float
+    peak_torque_nm: np.ndarray
+    thesis_zmp_mae_m: float
+    thesis_peak_torque_nm: np.ndarray
+    t: np.ndarray
+    zmp_measured: np.ndarray
+    zmp_model: np.ndarray
+    zmp_thesis: np.ndarray
+    de_generations: int
+    de_evaluations: int
+    wall_time_s: float
+
+
+def zmp_fit(lengths, masses, q, qd, qdd, zmp_measured):
+    """``(mae (S,), peak |tau| (S, 3), zmp (S, N))`` for parameter rows ``(S, 3)`` each."""
+    l = np.atleast_2d(lengths)[:, None, :]
+    m = np.atleast_2d(masses)[:, None, :]
+    zmp = chain_zmp(l, m, q[None], qd[None], qdd[None])
+    tau = chain_torques(l, m, q[None], qd[None], qdd[None])
+    return np.abs(zmp - zmp_measured[None]).mean(axis=1), np.abs(tau).max(axis=1), zmp
+
+
+def identification_program(q, qd, qdd, zmp_measured, *, torque_limit: float = 9.0,
+                           bounds=IDENTIFICATION_BOUNDS):
+    """The identification as a ``MathematicalProgram``: ``(prog, x)`` with ``x = (l, m)``."""
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(6, "lm")
+    prog.AddBoundingBoxConstraint(bounds[0], bounds[1], x)
+    cache = {}
+
+    def fit(X):
+        key = X.tobytes()
+        if key not in cache:
+            cache.clear()
+            mae, peak, _ = zmp_fit(X[:, :3], X[:, 3:], q, qd, qdd, zmp_measured)
+            cache[key] = (mae, peak)
+        return cache[key]
+
+    add_vectorized_cost(prog, lambda X: fit(X)[0], x, "ZMP mean absolute error (m)")
+    add_vectorized_constraint(prog, lambda X: fit(X)[1], np.full(3, -np.inf),
+                              np.full(3, torque_limit), x, f"|tau| <= {torque_limit:g} N m")
+    return prog, x
+
+
+def identify_hoap3(folder=None, *, seed: int = 0, population_size: int = 15,
+                   max_generations: int = 300, torque_limit: float = 9.0,
+                   progress: bool = False) -> IdentificationResult:
+    """Identify the 3-link model from the recording in ``folder`` (see the module docstring)."""
+    rec = load_hoap3_standup(folder)
+    return identify_chain(rec.t, rec.q, rec.zmp_measured, seed=seed,
+                          population_size=population_size, max_generations=max_generations,
+                          torque_limit=torque_limit, progress=progress)
+
+
+def identify_chain(t, q_abs, zmp_measured, *, seed: int = 0, population_size: int = 15,
+                   max_generations: int = 300, torque_limit: float = 9.0,
+                   progress: bool = False) -> IdentificationResult:
+    """Identify the 3-link model of any sampled stand-up: absolute link angles ``q_abs``
+    (K, 3) rad at times ``t`` (K,) s, and the measured sagittal ZMP (K,) m from the ankle (the
+    real recording's, or a simulated robot's CoP). Derivatives by ``smooth_derivatives``."""
+    if torque_limit <= 0:
+        raise ConfigError(f"torque_limit must be positive, got {torque_limit}")
+    start = time.perf_counter()
+    zmp_measured = np.asarray(zmp_measured, dtype=float)
+    q, qd, qdd = smooth_derivatives(t, q_abs)
+    prog, x = identification_program(q, qd, qdd, zmp_measured, torque_limit=torque_limit)
+    res = solve_de(prog, DeOptions(seed=seed, population_size=population_size,
+                                   max_generations=max_generations, mutation=0.8,
+                                   recombination=0.8, strategy="best1exp", progress=progress,
+                                   description="identification"))
+    lengths, raw = res.x[:3], res.x[3:]
+    _, peak, _ = zmp_fit(lengths, raw, q, qd, qdd, zmp_measured)
+    masses = raw * (torque_limit / float(peak.max()))
+    mae, peak, zmp = zmp_fit(lengths, masses, q, qd, qdd, zmp_measured)
+    th = HOAP3_TRIPLE_PENDULUM
+    th_mae, th_peak, th_zmp = zmp_fit(np.asarray(th.lengths), np.asarray(th.masses), q, qd, qdd,
+                                      zmp_measured)
+    return IdentificationResult(
+        params=TriplePendulumParams(lengths=tuple(lengths), masses=tuple(masses)),
+        raw_masses=raw, zmp_mae_m=float(mae[0]), peak_torque_nm=peak[0],
+        thesis_zmp_mae_m=float(th_mae[0]), thesis_peak_torque_nm=th_peak[0], t=np.asarray(t),
+        zmp_measured=zmp_measured, zmp_model=zmp[0], zmp_thesis=th_zmp[0],
+        de_generations=res.generations, de_evaluations=res.evaluations,
+        wall_time_s=time.perf_counter() - start,
+    )
