@@ -1,16 +1,13 @@
 """Vectorised numpy simulations of controller + linearised plant: what the tuner evaluates.
 
-A batch of ``P`` candidate controllers (``ControllerBatch``: gain matrices and the SISO
-operator realisations, one per candidate) closes the loop around one region's linearisation
-(``OperatingPoint``: ``x~' = A x~ + B u~``) discretised exactly (zero-order hold, matrix
-exponential) at the controller period. The sampled-data semantics are those of
-``hoap_drake.control.controllers``: at ``t_k`` the controller reads ``e_k = r_k - q_k`` and
-holds ``u_k = u_init + C z_k + D e_k`` until ``t_{k+1}``. ``tests/control`` checks this against
-the same loop built as a Drake diagram.
+``simulate_linear_loop`` closes a batch of ``P`` candidate controllers (``ControllerBatch``)
+around one region's linearisation (``OperatingPoint``, eq. 5.15) discretised exactly (zero-order
+hold) at the controller period, with the sampled-data semantics of
+``hoap_drake.control.controllers``, and returns a ``LinearLoopResult`` (ISE, divergence, and
+optionally errors and torques). ``tests/control`` checks it against the same loop as a Drake
+diagram.
 
-The structure is exploited: every error channel passes through the same SISO filters, so a
-step costs a few batched ``einsum`` over ``(P, n, m)`` arrays instead of a ``(P, N, N)``
-matrix product (N = 6 + 2 n m = 54 for order-8 filters).
+Derivations and findings: docs/chapter5.md#closed-loop-simulation
 """
 
 from __future__ import annotations

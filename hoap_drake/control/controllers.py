@@ -1,34 +1,19 @@
 """MIMO PID and PI^lambda D^mu controllers (thesis eq. 5.17) as discrete state-space systems.
 
-The control law, per joint error ``e = q_ref - q`` (rad), is the thesis' eq. 5.17 with 3 x 3
-gain matrices::
+``u = Kp e + Ki I^lambda e + Kd D^mu e`` (N m) per joint error ``e = q_ref - q`` (rad), 3 x 3
+gain matrices, each error channel through the same SISO operators (``lambda = mu = 1``: the
+integer-order PID; fractional orders via ``hoap_drake.control.fractional``, Tustin at the
+controller's period).
 
-    u = Kp e + Ki I^lambda e + Kd D^mu e        (N m)
+- ``ApproximationConfig``, ``FopidGains``; ``controller_state_space``, ``sampled_form``,
+  ``incremental_form``.
+- ``FractionalPidController`` (Drake ``LinearSystem``; ports ``reference``, ``state`` ->
+  ``torque``), sampled and held, no direct feedthrough; ``PyFractionalPidController``, the
+  same in Python.
 
-where ``I^lambda`` approximates ``s^-lambda`` and ``D^mu`` approximates ``s^mu`` channel by
-channel (each error component passes through the same SISO filters) before the gain matrices
-mix them. ``lambda = mu = 1`` is the integer-order MIMO PID: ``I`` is then the exact Tustin
-integrator and ``D`` the Tustin-discretised band-limited differentiator ``w_hi s / (s +
-w_hi)``. Fractional orders use a rational approximation (``hoap_drake.control.fractional``:
-Oustaloup, the least-squares frequency fit, or the short-memory Grünwald-Letnikov FIR),
-discretised by Tustin at the controller's period.
+We read mu > 0 (the thesis' 0.432). No ``from __future__ import annotations`` (YAML loading).
 
-Sampled-data semantics. A controller sampled at ``t_k = k dt`` reads ``e_k`` and holds ``u_k
-= C z_k + D e_k`` until ``t_{k+1}``. In a Drake diagram a discrete ``LinearSystem`` with
-``D != 0`` would instead recompute ``D e(t)`` continuously between samples; we therefore
-realise every controller in its *sampled form* (``sampled_form``): the state ``[z; u_held]``
-is updated at ``t_k`` to ``[A z_k + B e_k; C z_k + D e_k]`` and the output is ``u_held``. The
-system has no direct feedthrough (no algebraic loop with the plant) and, with ``e_k`` read by
-the update only, needs no extra zero-order hold. ``hoap_drake.control.closed_loop`` simulates
-exactly these semantics in numpy.
-
-On the sign of mu: MME2013 prints ``mu1 = -0.432`` where the thesis prints ``mu1 = 0.432``
-for the region-1 controller. In eq. 5.17 the ``kd s^mu`` term is the derivative action, so
-``mu > 0``; a negative ``mu`` would make it a second integral. We use ``0 < lambda, mu <= 1``
-and read the thesis' value, 0.432.
-
-No ``from __future__ import annotations`` here: ``ApproximationConfig`` is loaded from YAML by
-``pydrake.common.yaml.yaml_load_typed``, which needs real type objects.
+Derivations and findings: docs/chapter5.md#controllers
 """
 
 import dataclasses
@@ -79,10 +64,8 @@ class ApproximationConfig:
       margin_decades: Oustaloup's band extends this far beyond ``[w_lo, w_hi]``.
       max_magnitude_db, max_phase_deg: refuse a rational approximation whose continuous error
         over the band exceeds these.
-      prewarp: Tustin prewarping frequency, rad/s, or null for plain Tustin. (Prewarping a
-        broadband s^alpha at its top edge shifts the whole band: measured -0.39 dB everywhere
-        for s^0.5 on [0.1, 1000] rad/s at 1 ms, against 0.43 dB at the top edge only without
-        it; so the default is plain Tustin.)
+      prewarp: Tustin prewarping frequency, rad/s, or null for plain Tustin (the default; see
+        docs/chapter5.md#tustin-prewarping).
     """
 
     method: str = "fit"
@@ -351,8 +334,9 @@ class FractionalPidController(Diagram):
       layout of ``TriplePendulumPlant``'s ``state`` output (eq. 5.7-5.12); only the angles are
       used (the derivative acts on the error, as in eq. 5.17).
     - ``torque`` (n, N m): ``u_offset + Kp e + Ki I^lambda e + Kd D^mu e`` with ``e = q_ref -
-      q``, sampled at ``time_period`` and held (no direct feedthrough; see the module
-      docstring). For the triple pendulum this is the generalised force of eq. 2.34.
+      q``, sampled at ``time_period`` and held (no direct feedthrough; see
+      docs/chapter5.md#sampled-data-semantics). For the triple pendulum this is the generalised
+      force of eq. 2.34.
 
     Inside: a ``Multiplexer`` of the two inputs and an ``AffineSystem`` (a ``LinearSystem``
     when ``u_offset`` is zero) with ``time_period``, in sampled form. ``u_offset`` is the

@@ -1,36 +1,17 @@
 """Fractional operators (thesis 5.2, eq. 5.1-5.3) and their rational approximations.
 
-Contents
---------
-- Grünwald-Letnikov derivative / integral of sampled signals (eq. 5.1) with the short-memory
-  principle: ``gl_weights``, ``gl_derivative``.
-- Rational approximations of ``s^alpha`` (eq. 5.3), each a continuous
-  ``scipy.signal.ZerosPolesGain`` with real, negative zeros and poles (stable and minimum phase):
+- Grünwald-Letnikov derivative / integral of sampled signals with the short-memory principle
+  (eq. 5.1): ``gl_weights``, ``gl_derivative`` (any real ``|alpha| <= 2``).
+- Rational approximations of ``s^alpha`` (eq. 5.3, ``0 < |alpha| < 1``), stable and minimum
+  phase: ``oustaloup``, ``fit_frequency_response`` (the thesis' ``invfreqs`` approach; the
+  ``levy_fit`` variant only for comparison), ``approximate`` (build, measure with
+  ``approximation_error``, refuse with ``ModelError`` if poor).
+- Discretisation and realisation: ``tustin``, ``zpk_to_cascade`` (first-order sections, well
+  conditioned); Drake systems ``ApproximationSystem`` and ``gl_fir_state_space``.
 
-  * ``oustaloup``: Oustaloup's recursive filter (CRONE), any order over a band;
-  * ``fit_frequency_response``: a least-squares fit of the frequency response over the band,
-    what the thesis did with MATLAB's ``invfreqs`` (order 8, 4 decades). Two variants:
-    ``method="log"`` (default) fits the zeros, poles and gain on a log scale, minimising the
-    complex log error ``sum |ln H(jw) - alpha ln(jw)|^2`` (magnitude in nepers and phase in
-    radians, weighted alike), started from Oustaloup; ``method="levy"`` is ``invfreqs``' own
-    non-iterative equation-error method (Levy 1959) on polynomial coefficients, kept to show
-    why we do not use it: at order 8 over 4 decades its normal equations are badly conditioned
-    and nothing keeps its poles stable (``levy_fit`` reports both).
-- Errors of an approximation against the exact ``(j w)^alpha`` (``approximation_error``):
-  magnitude (dB) and phase (degrees) inside the band, the magnitude slope (ideal 20 alpha
-  dB/decade) and the mean phase (ideal 90 alpha degrees).
-- ``approximate``: one call that builds an approximation, measures it and refuses it
-  (``ModelError``) when its error exceeds a threshold.
-- Discretisation: ``tustin`` (bilinear, optionally prewarped) of a zpk, and state-space
-  realisations as a cascade of first-order sections (``zpk_to_cascade``), well conditioned even
-  with poles spread over many decades (a companion form of an 8th-order polynomial is not);
-  Drake systems: ``ApproximationSystem`` (a ``LinearSystem``, continuous or with
-  ``time_period``) and ``gl_fir_state_space`` (the short-memory Grünwald-Letnikov filter as a
-  discrete FIR state space).
+Frequencies in rad/s, times in s.
 
-Supported orders: an approximation of ``s^alpha`` takes ``0 < |alpha| < 1`` (integer parts are
-exact operators: use an integrator or a differentiator for them); ``gl_derivative`` takes any
-real ``alpha`` with ``|alpha| <= 2``. Frequencies are in rad/s, times in s.
+Derivations and findings: docs/chapter5.md#fractional-operators
 """
 
 from __future__ import annotations
@@ -148,17 +129,15 @@ def gl_weights(alpha: float, n: int) -> np.ndarray:
 def gl_derivative(samples, alpha: float, h: float, memory: float | None = None) -> np.ndarray:
     """Grünwald-Letnikov fractional derivative (``alpha > 0``) or integral (``alpha < 0``).
 
-    Eq. 5.1 with the limit dropped at step ``h``: for samples ``f_k = f(a + k h)``,
-    ``D^alpha f(a + k h) ~ h^-alpha sum_{j=0}^{min(k, L)} w_j f_{k-j}`` (``gl_weights``). The
-    lower terminal ``a`` is the first sample. The error is O(h) for smooth ``f``.
+    Eq. 5.1 at step ``h``, lower terminal the first sample, error O(h) for smooth ``f``
+    (docs/chapter5.md#short-memory-gl-operator).
 
     Args:
         samples: ``(N,)`` or ``(N, k)`` array sampled every ``h`` (time along axis 0).
         alpha: order, ``|alpha| <= 2`` (0 returns the samples).
         h: sample period, s.
         memory: the short-memory principle (Podlubny): only the last ``memory`` seconds of the
-            signal enter the sum (``L = round(memory / h)`` past samples plus the current
-            one); ``None`` keeps the whole history (the exact eq. 5.1 sum).
+            signal enter the sum; ``None`` keeps the whole history (the exact eq. 5.1 sum).
 
     Returns:
         An array of the shape of ``samples``.
@@ -208,13 +187,9 @@ def gl_derivative(samples, alpha: float, h: float, memory: float | None = None) 
 def oustaloup(alpha: float, w_lo: float, w_hi: float, order: int = 8) -> scipy.signal.ZerosPolesGain:
     """Oustaloup's recursive approximation of ``s^alpha`` over ``[w_lo, w_hi]`` rad/s.
 
-    ``G(s) = K prod_{k=1}^{n} (s + w'_k) / (s + w_k)`` with, for ``r = w_hi / w_lo``,
-    ``w'_k = w_lo r^((k - 1/2 - alpha/2) / n)`` (zeros) and ``w_k = w_lo r^((k - 1/2 +
-    alpha/2) / n)`` (poles): the classic CRONE placement written for any number ``n`` of
-    zero/pole pairs (``n = 2N + 1`` gives Oustaloup's printed formula). ``K`` makes ``|G|``
-    equal to ``w_c^alpha`` at the geometric centre ``w_c = sqrt(w_lo w_hi)``. Zeros and poles
-    interlace on the negative real axis, so ``G`` is stable and minimum phase for either sign
-    of ``alpha`` (for ``alpha < 0`` the poles come first: an approximate integrator).
+    ``G(s) = K prod_{k=1}^{n} (s + w'_k) / (s + w_k)``, the CRONE placement for any number of
+    zero/pole pairs, ``|G| = w_c^alpha`` at ``w_c = sqrt(w_lo w_hi)``; stable and minimum phase
+    for either sign of ``alpha`` (docs/chapter5.md#rational-approximations).
 
     Raises ``ModelError`` unless ``0 < |alpha| < 1``, ``0 < w_lo < w_hi`` and ``order`` is an
     integer in ``[1, MAX_APPROX_ORDER]``.
@@ -252,17 +227,10 @@ def fit_frequency_response(alpha: float, w_lo: float, w_hi: float, order: int = 
                            n_points: int = 200, method: str = "log") -> scipy.signal.ZerosPolesGain:
     """Least-squares fit of a rational ``H(s)`` of ``order`` zero/pole pairs to ``(j w)^alpha``.
 
-    The frequency-identification approach the thesis took with MATLAB's ``invfreqs`` (order 8
-    over 4 decades): ``n_points`` log-spaced frequencies span ``[w_lo, w_hi]`` rad/s.
-
-    ``method="log"`` (default): ``H(s) = K prod (s + e^{a_k}) / (s + e^{b_k})`` and
-    ``scipy.optimize.least_squares`` minimises ``sum |ln H(j w) - alpha ln(j w)|^2`` over
-    ``(ln K, a, b)``, the real and imaginary parts of the log error being the magnitude error in
-    nepers and the phase error in radians. The parametrisation keeps every zero and pole real
-    and negative, so the fit is stable and minimum phase by construction; it starts from
-    ``oustaloup`` and an analytic Jacobian makes it take a few milliseconds.
-
-    ``method="levy"``: see ``levy_fit`` (returns only the zpk; may be unstable).
+    ``n_points`` log-spaced frequencies span ``[w_lo, w_hi]`` rad/s. ``method="log"`` (default)
+    fits zeros, poles and gain on a log scale from Oustaloup's start, stable and minimum phase
+    by construction; ``method="levy"``: see ``levy_fit`` (returns only the zpk; may be
+    unstable). Details: docs/chapter5.md#rational-approximations.
 
     Raises ``ModelError`` for an order or band outside the supported range, or if the fit does
     not converge.
@@ -540,13 +508,9 @@ class DiscreteStateSpace:
 def zpk_to_cascade(zpk: scipy.signal.ZerosPolesGain) -> DiscreteStateSpace:
     """A SISO zpk with as many (real) zeros as poles as a cascade of first-order sections.
 
-    Zero ``k`` is paired with pole ``k``: ``H = prod_k g_k (x - z_k) / (x - p_k)`` with
-    ``x = s`` (continuous) or ``x = z`` (discrete, ``zpk.dt`` set), each section ``g_k (x -
-    z_k) / (x - p_k) = g_k + g_k (p_k - z_k) / (x - p_k)`` realised as ``xi' = p_k xi + b_k
-    u``, ``y = c_k xi + g_k u`` with ``b_k c_k = g_k (p_k - z_k)`` split evenly in magnitude.
-    The gain is spread geometrically over the sections. The ``A`` matrix is lower triangular
-    with the poles on its diagonal: exact poles and good conditioning whatever the spread of
-    the poles (a companion form of the same 8th-order filter is not usable at 1 ms).
+    Continuous (``x = s``) or discrete (``zpk.dt`` set). ``A`` is lower triangular with the poles
+    on its diagonal: exact poles and good conditioning whatever their spread
+    (docs/chapter5.md#discretisation-and-realisation).
     """
     zeros = np.atleast_1d(np.asarray(zpk.zeros))
     poles = np.atleast_1d(np.asarray(zpk.poles))

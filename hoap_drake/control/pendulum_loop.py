@@ -2,15 +2,15 @@
 
 ``BuildPendulumLoop`` wires ``TrajectorySource(q_ref) -> GainScheduledController ->
 TriplePendulumPlant`` (fig. 5.1 with the PID or the PIDfr block) with loggers;
-``simulate_pendulum_loop`` runs it from the reference's start state and returns the logs and
-the stability verdict.
+``simulate_pendulum_loop`` runs it from the reference's start state and returns a ``LoopRun``
+(logs and the stability verdict).
 
-Stability criterion (stated once, used everywhere): a joint's loop counts as *unstable* in a
-run when its tracking error ``|q_ref - q|`` exceeds ``max_error`` (default 0.1 rad, 5.7 deg;
-the nominal loops stay below 1e-3 rad) at any time, or when the state stops being finite. The
-run stops early once every joint has failed or some error exceeds ``abort_error`` (default
-1 rad), since the motion is then meaningless. A controller is stable under a load when all
-three joints are.
+Stability criterion: a joint is *unstable* in a run when ``|q_ref - q|`` exceeds ``max_error``
+(default 0.1 rad) at any time or the state stops being finite; the run aborts once every joint
+has failed or some error exceeds ``abort_error`` (default 1 rad). A controller is stable under a
+load when all three joints are.
+
+Derivations and findings: docs/chapter5.md#pendulum-loop-and-stability-criterion
 """
 
 from __future__ import annotations

@@ -1,15 +1,11 @@
 """The stand-up reference of the chapter-5 experiment (thesis fig. 5.3-5.4).
 
-The thesis "manually defined [it] using three order splines", 6 s long and split into three
-regions of 2 s. We take its knots from the real HOAP-3 stand-up (``load_hoap3_standup``): the
-recorded absolute sagittal angles at 0, 1/3, 2/3 and 3/3 of the 2.97 s recording, read from the
-5 Hz smoothing spline of ``smooth_derivatives`` (the raw encoders are quantised), placed at 0,
-2, 4 and 6 s, and joined by a cubic spline with continuous second derivative and zero velocity
-at both ends (``PiecewisePolynomial.CubicWithContinuousSecondDerivatives``). Why: the thesis'
-own spline is not printed, a 2.97 s recording would give 1 s regions instead of the thesis' 2 s
-ones, and slowing the real motion by 2x keeps its shape (the knee extends monotonically, the
-shank and trunk lean forward then back) at the thesis' pace. Absolute angles in rad from the
-vertical (thesis eq. 2.20-2.29).
+A 6 s cubic spline (``StandupReference``, a Drake ``PiecewisePolynomial``) in three regions of
+2 s, with knots from the real HOAP-3 stand-up (the smoothed recording at 0, 1/3, 2/3 and 3/3 of
+its 2.97 s, placed at 0, 2, 4 and 6 s) and zero velocity at both ends. Absolute angles in rad
+from the vertical (thesis eq. 2.20-2.29).
+
+Derivations and findings: docs/chapter5.md#stand-up-reference
 """
 
 from __future__ import annotations

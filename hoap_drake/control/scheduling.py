@@ -1,25 +1,15 @@
 """Gain scheduling over regions of the stand-up (thesis 5.3.1-5.3.2, eq. 5.15-5.16, fig. 5.3).
 
-Linearisation. The stand-up is split into regions (the thesis: three of 2 s); each region's
-operating point is the reference posture at its middle. ``linearize_triple_pendulum`` calls
-Drake's ``Linearize`` on ``TriplePendulumPlant`` (a ``TemplateSystem``, so autodiff works)
-at ``x0 = (q0, 0)`` with ``u0 = G(q0)``, the torque that holds that posture still (eq. 2.34
-with ``qd = qdd = 0``). That point is an equilibrium, so eq. 5.15 (``x~' = A x~ + B u~``)
-is the exact first-order expansion with no drift term, and ``Linearize`` checks it. The thesis
-linearised "over the point of maximum acceleration" at the region's middle; along our 6 s
-stand-up the reference velocity is at most 0.28 rad/s (trunk), and linearising at the moving
-point instead changes ``A`` only through the Coriolis terms: by at most 0.6 s^-2 against
-entries of up to 250 s^-2 (``linearization_velocity_effect`` gives the figure; measured for
-the three regions of the shipped scenario: 0.32, 0.16, 0.60 s^-2).
+- ``linearize_triple_pendulum``, ``OperatingPoint``: Drake's ``Linearize`` of
+  ``TriplePendulumPlant`` at each region's middle posture, held by ``u0 = G(q0)`` (an
+  equilibrium, eq. 5.15); ``linearization_velocity_effect`` measures what the reference
+  velocity would change.
+- ``Schedule``: which region is active (``mode="time"`` or ``"state"`` with hysteresis).
+- ``BumplessSwitch`` and ``GainScheduledController`` (Drake systems; ports ``reference``,
+  ``state`` -> ``torque``, ``active_region``): every region's controller runs in incremental
+  form and the switch sums the active one's increments, so a switch never steps the torque.
 
-Switching. Each region has its own controller. They all run in parallel in *incremental*
-form (``controllers.incremental_form``: input ``e``, output ``du = C_i(z)(e_k - e_{k-1})``),
-and ``BumplessSwitch`` sums the active region's ``du`` into the command. A switch therefore
-never steps the torque: after it the command is the new controller's output plus the
-constant that makes the two agree at the switch (bumpless transfer in velocity form). The
-active region follows time (``mode="time"``: region ``i`` on ``[t_i, t_{i+1})``) or the state
-(``mode="state"``: the region whose operating-point posture is nearest the measured one, with
-a hysteresis in rad so that noise at a border cannot chatter).
+Derivations and findings: docs/chapter5.md#gain-scheduling
 """
 
 from __future__ import annotations

@@ -1,34 +1,16 @@
 """Tuning the region controllers by Differential Evolution (thesis 5.4.2).
 
-The thesis let DE (Storn and Price 1997) pick the 3 x 3 gain matrices (and, for the fractional
-controller, lambda and mu) of each region's controller, with "the quadratic difference between
-the system output and the reference" as fitness, a target of 0 and 50 iterations. Here:
+DE picks each region's 3 x 3 gain matrices (and lambda, mu for the fractional controller)
+minimising the ISE of the region's loop on its linearisation (eq. 5.15), the whole population
+at once; unstable loops (checked at ``stability_points`` postures over the region) score by
+their spectral radius instead.
 
-- the loop of one region is its controller around that region's linearisation (eq. 5.15,
-  ``closed_loop.simulate_linear_loop``), over the region's 2 s of the reference, starting on the
-  reference at the region's start, held still by the linear model's equilibrium torque;
-- fitness = ISE, ``sum_k sum_j e_j(t_k)^2 dt`` (rad^2 s), evaluated for the whole population at
-  once (scipy's ``vectorized=True``; DE's ``updating="deferred"``);
-- a candidate whose closed loop is not asymptotically stable (spectral radius of the discrete
-  loop >= 1, computed exactly) or whose simulation diverges scores ``1e3 (1 + rho)`` instead:
-  a finite-horizon ISE alone can prefer a loop whose unstable mode has not grown yet within
-  2 s (a sound addition to the thesis' fitness, which does not mention stability; switch it off
-  with ``require_stable: false``). The loop is checked on the linearisations at
-  ``stability_points`` postures spread over the region (start, middle, end for 3): a region
-  controller must be stable over the region it is in charge of. With 1 (the thesis' single
-  middle point) the shipped scenario's region-2 fractional controller came out stable at 5 s
-  but unstable from 5.75 s on (spectral radius 1.10), and the nominal run diverged;
-- the search space: every gain entry within ``[-k_max, k_max]`` (the thesis' matrices have
-  negative entries, diagonal ones included), lambda and mu within their ranges;
-- the initial population is scipy's Latin hypercube from an explicit seed, plus (with
-  ``start_design``) one model-based member: the decentralised design that places a triple pole
-  at ``-w`` per joint on the region's linearisation (``kp = 3 w^2 H0 + H0 A_qq``, ``ki = w^3 H0``,
-  ``kd = 3 w H0``, with ``lambda = mu = 1`` for the PID and the top of their ranges for the
-  fractional controller), so that the population holds at least one stable loop;
-- with the ``fit`` approximation, lambda and mu are rounded to ``order_resolution`` before
-  evaluation (and in the result), so that each order's least-squares fit is computed once.
+- ``TuningConfig`` (YAML-loadable; no ``from __future__ import annotations``),
+  ``region_problem`` -> ``TuningProblem``, ``tune`` -> ``TuningResult``.
+- ``design_gains``: the model-based triple-pole starting design (``kp = 3 w^2 H0 + H0 A_qq``,
+  ``ki = w^3 H0``, ``kd = 3 w H0``).
 
-No ``from __future__ import annotations`` here: ``TuningConfig`` is loaded from YAML.
+Derivations and findings: docs/chapter5.md#tuning-by-differential-evolution
 """
 
 import dataclasses
@@ -84,7 +66,8 @@ class TuningConfig:
       lam_range, mu_range: [min, max] of the fractional orders, within (0, 1].
       start_design: add the model-based decentralised design to the initial population.
       design_bandwidth: its triple-pole frequency w, rad/s.
-      require_stable: score unstable loops by their spectral radius (see the module docstring).
+      require_stable: score unstable loops by their spectral radius
+        (docs/chapter5.md#stability-in-the-fitness).
       order_resolution: lambda and mu are rounded to this with the ``fit`` approximation.
       stability_points: postures spread over the region (ends included) at which the loop
         must be stable; 1 checks the operating point only.
@@ -227,13 +210,11 @@ def encode(gains: FopidGains, kind: str) -> np.ndarray:
 
 def design_gains(point: OperatingPoint, bandwidth: float, kind: str,
                  config: TuningConfig | None = None) -> FopidGains:
-    """The decentralised triple-pole design on ``point``'s linearisation (module docstring).
+    """The decentralised triple-pole design on ``point``'s linearisation.
 
-    The linearisation reads ``q~'' = A_qq q~ + H0^-1 u~`` (``A_qq`` the angle block of ``A``:
-    gravity pulling the inverted pendulum away, so ``H0 A_qq`` is the negative stiffness
-    ``-dG/dq``). ``u~ = kp e + ki int e + kd e'`` makes every mode's characteristic polynomial
-    ``(s + w)^3`` when ``kp = 3 w^2 H0 + H0 A_qq``, ``ki = w^3 H0``, ``kd = 3 w H0``. Clipped to
-    the bounds of ``config``.
+    ``kp = 3 w^2 H0 + H0 A_qq``, ``ki = w^3 H0``, ``kd = 3 w H0`` make every mode's characteristic
+    polynomial ``(s + w)^3`` (docs/chapter5.md#model-based-starting-design). Clipped to the
+    bounds of ``config``.
     """
     config = config or TuningConfig()
     w = float(bandwidth)
