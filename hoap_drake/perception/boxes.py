@@ -1,16 +1,11 @@
 """Bounding boxes of obstacle clusters standing on the floor.
 
-A cluster's points are expressed in a floor frame F (z along the floor's unit normal, x along
-World x projected on the floor, origin the foot of World's origin on the plane). The oriented
-box is the minimum-area rectangle of the points' floor coordinates (rotating calipers over the
-2-D convex hull: the optimum has a side on a hull edge), extruded from the floor (height 0: the
-obstacle stands on it, its lowest points having been taken as floor) to its top: a high
-percentile of the points' heights, which the few highest points, lifted by the depth noise,
-do not decide. The
-axis-aligned box bounds the points and their feet on the floor along World's axes.
+`fit_box` gives an oriented box (the minimum-area rectangle of the points in the floor frame,
+`min_area_rectangle`, extruded from the floor to a high percentile of the heights; yaw in
+[-pi/4, pi/4)) and an axis-aligned box; `floor_frame` is the floor frame F (z along the
+floor's normal).
 
-The rectangle's yaw is reported in [-pi/4, pi/4): a box has four equivalent headings, and this
-picks the one closest to the floor frame's axes (sizes swapped to match).
+Derivations and findings: docs/chapter6.md#obstacle-boxes
 """
 
 import math

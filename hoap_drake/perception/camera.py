@@ -1,22 +1,16 @@
 """The room's RGB-D camera: Drake's `RgbdSensor` (VTK, headless) and a depth-noise system after it.
 
-Thesis 6.2.1: an Asus Xtion-class sensor, 640 x 480 at 25-30 Hz, mounted high in the room and
-tilted down. Its depth error grows quadratically with range, "from a few millimetres at 0.5 m to
-about 4 cm at the maximum range" (Khoshelham and Elberink 2012, 5 m for the Kinect):
+Thesis 6.2.1 (an Asus Xtion-class sensor mounted high in the room, tilted down).
 
-    sigma(z) = a + b z^2,   with sigma(range_near) = sigma_near, sigma(range_far) = sigma_far,
+- `AddRoomCamera`: the sensor and its `DepthNoise` in a diagram; `camera_info`,
+  `camera_rotation_looking` (R_WC from where the camera looks; Drake's convention, +z along
+  the optical axis, +x right, +y down).
+- `DepthNoise` (ports ``depth_image`` -> ``depth_image``), `add_depth_noise`,
+  `DepthNoiseConfig`: Gaussian depth error ``sigma(z) = a + b z^2``, range limits and
+  dropout, seeded per frame (``default_rng([seed, round(t * fps)])``).
+- `pixel_rays`, `depth_to_points`, `DepthProjector`: depth image -> points in World.
 
-added as Gaussian noise to each pixel's depth z (the distance along the optical axis, which is
-what Drake's depth image holds and what a structured-light sensor measures). Pixels beyond
-``max_range`` become +inf (Drake's "too far"), pixels nearer than ``min_range`` become 0 (Drake's
-"too close"), and a seeded fraction ``dropout`` of the others becomes +inf (no return).
-
-Noise is drawn from ``numpy.random.default_rng([seed, frame])`` with ``frame = round(t * fps)``,
-so a frame's noise depends only on the seed and the frame's time, not on how often or in which
-order the diagram evaluates it.
-
-Frames: Drake's camera convention, C with +z along the optical axis, +x right, +y down in the
-image. ``camera_rotation_looking(direction, right)`` builds R_WC from where the camera looks.
+Derivations and findings: docs/chapter6.md#room-camera
 """
 
 import dataclasses

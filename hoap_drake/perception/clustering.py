@@ -1,18 +1,13 @@
 """Euclidean cluster extraction on a KD-tree (thesis 6.2.4, algorithm 4).
 
-Algorithm 4 grows a cluster like a flood fill: start a queue with an unprocessed point, append
-every unprocessed point within ``tolerance`` of any point in the queue, and when the queue stops
-growing it is a cluster; repeat from the next unprocessed point. A cluster is therefore exactly a
-connected component of the graph joining points closer than ``tolerance`` (single linkage), and
-clusters outside [min_size, max_size] points are dropped, as PCL's EuclideanClusterExtraction
-does. This is not DBSCAN: DBSCAN also needs ``min_points`` neighbours for a point to grow a
-cluster (Open3D's ``cluster_dbscan``), which splits thin structures and marks sparse points as
-noise; with min_points = 1 the two agree.
+A cluster is a connected component of the graph joining points closer than ``tolerance``
+(single linkage, as PCL's EuclideanClusterExtraction; not DBSCAN), kept if it holds
+[min_size, max_size] points. `euclidean_clusters` is the fast version (one KD-tree pair query
+and sparse connected components); `euclidean_clusters_reference` is algorithm 4 line by line,
+kept to check it. Both return clusters as sorted index arrays, ordered by their smallest
+index.
 
-`euclidean_clusters` finds the same components with one KD-tree pair query and a sparse
-connected-components pass (fast); `euclidean_clusters_reference` is algorithm 4 line by line
-(queue and radius searches), kept to check the fast one. Both return clusters as sorted index
-arrays, ordered by their smallest index.
+Derivations and findings: docs/chapter6.md#euclidean-clustering
 """
 
 import numpy as np

@@ -1,28 +1,15 @@
 """What the front end perceives: the floor plane and obstacle boxes, and the files that hold them.
 
-Thesis 6.2.4: the clusters become bounding boxes, "written with the plane to an environment
-file" (XML in the thesis) that the planner reads. Here:
+Thesis 6.2.4: the boxes are "written with the plane to an environment file" the planner reads.
 
-- `Environment`: ``floor`` (`Plane`, unit normal n and offset d with n . p + d = 0, eq. 6.4),
-  ``obstacles`` (`Obstacle`: an oriented box standing on the floor, ``center``, ``size`` and
-  ``rotation`` R_WB, plus its world-axis-aligned bounds ``aabb_min`` / ``aabb_max``) and
-  ``bounds`` (the room's interior, x_min, x_max, y_min, y_max in World, m), all in World, SI.
-- XML (`write_environment_xml`) and JSON (`write_environment_json`) files, read back by
-  `load_environment` (which raises `DataError` naming the file, the line and the field).
-- The obstacles as geometry Drake loads (`environment_sdf`, `AddPerceivedObstacles`), so that
-  planning and later simulation can use what was perceived rather than the ground truth.
+- `Environment`: ``floor`` (`Plane`, n . p + d = 0, eq. 6.4), ``obstacles`` (`Obstacle`: an
+  oriented box on the floor, ``center``, ``size``, ``rotation`` R_WB, ``aabb_min`` /
+  ``aabb_max``) and the room's ``bounds`` (x_min, x_max, y_min, y_max), all in World, SI.
+- Files: `write_environment_xml` (version 1), `write_environment_json`, `load_environment`
+  (raises `DataError` naming the file, the line and the field).
+- Drake geometry of the perceived obstacles: `environment_sdf`, `AddPerceivedObstacles`.
 
-XML layout (version 1; angles in radians, lengths in m)::
-
-    <environment version="1" frame="world" units="m">
-      <floor a="..." b="..." c="..." d="..." inliers="N"/>
-      <bounds xmin="..." xmax="..." ymin="..." ymax="..."/>
-      <obstacle id="obstacle_0" points="N">
-        <pose xyz="x y z" rpy="roll pitch yaw"/>
-        <size xyz="sx sy sz"/>
-        <aabb min="x y z" max="x y z"/>
-      </obstacle>
-    </environment>
+XML layout and derivations: docs/chapter6.md#environment-file
 """
 
 import dataclasses

@@ -1,9 +1,10 @@
 """The `PerceptionFrontEnd` system: depth frames in, the perceived environment out.
 
-A thin Drake wrapper around `hoap_drake.perception.pipeline`: at each camera frame (a periodic
-unrestricted update at the camera's rate, and once at initialization) it projects the depth
-image into World with the camera's pose (`DepthProjector`, cropping to the room as it goes),
-runs the pipeline and stores the `PipelineResult` in its state.
+A thin Drake wrapper around `hoap_drake.perception.pipeline`, updated at each camera frame
+(and at initialization); ports ``depth_image``, ``camera_pose`` -> ``environment``,
+``point_cloud``.
+
+Derivations and findings: docs/chapter6.md#perception-front-end
 """
 
 import time

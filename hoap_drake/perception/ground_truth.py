@@ -1,12 +1,11 @@
 """Ground-truth boxes of a scene's obstacles, from the plant's collision geometry, and the
 comparison of perceived boxes with them.
 
-A model's true box is the bounding box, in its first body's frame, of all the shapes the camera
-sees (geometry with the perception role: boxes, cylinders, spheres), posed in World; so a
-chair's box spans its seat, legs and backrest.
-Perceived and true boxes are matched one to one (Hungarian assignment on centre distance, gated
-at ``gate``); the size error compares sides along matched axes (a box's four equivalent
-headings are tried).
+`true_obstacles`: a model's box spans every shape the camera sees, in its first body's frame;
+`compare_boxes` -> `Accuracy`: one-to-one Hungarian matching on centre distance within
+``gate``; `floor_errors`: the perceived floor against the true one.
+
+Derivations and findings: docs/chapter6.md#ground-truth
 """
 
 import dataclasses

@@ -2,44 +2,15 @@
 
 points in World -> crop to the room -> voxel grid (6.2.2) -> normals by PCA oriented to the
 viewpoint (eq. 6.1-6.3) -> RANSAC floor plane (6.2.3, eq. 6.4) -> Euclidean clustering of the
-rest (6.2.4, algorithm 4) -> a box per obstacle. `extract_environment(points_W, config)` returns
-the `Environment`; `run_pipeline` also returns the intermediate clouds, labels, counts and the
-time of each stage.
+rest (6.2.4, algorithm 4) -> a box per obstacle.
 
-Stages
-------
-- Crop: the room's interior (``room_bounds`` shrunk by ``wall_margin``) between ``crop_z``; the
-  room is known (the camera is installed in it), so walls, the door and whatever is seen over
-  the walls are cut here rather than perceived. What is left near a wall loses at most
-  ``wall_margin`` of its extent.
-- Voxel grid: every point is replaced, with the others in its cube of side ``voxel_size``, by
-  their centroid (PCL's VoxelGrid); cubes holding fewer than ``min_points_per_voxel`` points
-  are dropped (PCL's minimum points number per voxel: the depth noise's isolated tails). The
-  cubes are aligned with the crop box's corner; the centroids come from per-cube sums over a
-  dense grid (``numpy.bincount``), O(N).
-- Normals: the covariance of each voxel point's ``normal_neighbours`` nearest neighbours
-  (eq. 6.1); the normal is the eigenvector of the smallest eigenvalue (eq. 6.3), flipped so that
-  n . (v_p - p) > 0 (eq. 6.2) for the viewpoint v_p (the camera).
-- Floor: RANSAC over planes through three random points (eq. 6.4), among those tilted at most
-  ``floor_max_tilt`` from World +z (the camera's pose is known, so "up" is); a point is an
-  inlier when it lies within the threshold of the plane *and* its normal is within
-  ``floor_normal_tolerance`` of the plane's (PCL's normal-plane model: an obstacle's side face
-  near the floor is not floor). The threshold grows with range like the depth noise:
-  ``floor_threshold + floor_threshold_range2 * r^2``. The best plane is refit by least squares
-  (PCA) to its inliers twice. The thesis expects about 70 % of the points on the floor;
-  `PerceptionError` when fewer than ``min_floor_fraction`` are.
-- Walls: what the crop leaves of the walls (their depth noise reaches into the room) goes by
-  its normals (`wall_points`).
-- Obstacles: the other points more than the threshold above the floor, clustered with
-  ``cluster_tolerance`` (algorithm 4); clusters of fewer than ``min_cluster_size`` points or
-  lower than ``min_obstacle_height`` above the floor are dropped (noise, not obstacles).
-- Boxes: `hoap_drake.perception.boxes.fit_box` on each cluster's points moved onto their local
-  plane (the normals' PCA, a first-order moving least squares, which averages the depth noise
-  across surfaces), leaving out points with fewer than ``min_box_support`` neighbours of their
-  own cluster in their 3 x 3 x 3 block (lone rim voxels); the top is the
-  ``top_percentile`` percentile of the heights.
-
+`extract_environment(points_W, config)` returns the `Environment`; `run_pipeline` also returns
+the intermediate clouds, labels, counts and the time of each stage (`PipelineResult`). Stage
+functions: `crop_mask`, `voxel_grid`, `block_neighbours`, `estimate_normals`, `ransac_floor`,
+`wall_points`. Settings in `PipelineConfig`; too small a floor raises `PerceptionError`.
 Obstacles are numbered ``obstacle_0`` ... in order of their centre's x then y.
+
+Derivations and findings: docs/chapter6.md#point-cloud-pipeline
 """
 
 import dataclasses
@@ -264,15 +235,12 @@ def estimate_normals(cloud: VoxelCloud, viewpoint: np.ndarray, reach: int = 1,
                      neighbours: Optional[np.ndarray] = None,
                      return_projected: bool = False):
     """Unit normals of the voxel cloud by PCA of each point's neighbours (eq. 6.1, 6.3), facing
-    `viewpoint` (eq. 6.2). The neighbours of a voxel are the occupied voxels of its
-    (2 reach + 1)^3 block (itself included, `block_neighbours`), a radius of about
-    (reach + 0.5) leaves; the
-    covariance comes from the block's sums of p and p p^T (coordinates taken about the cloud's
-    mean, so the subtraction loses no precision at room scale).
+    `viewpoint` (eq. 6.2).
 
-    With `return_projected`, also returns each point projected onto its neighbourhood's plane
-    (the plane through the neighbours' centroid with that normal): the depth noise, mostly across
-    the surface, is averaged out there, so boxes fitted to these points are not inflated by it.
+    The neighbours of a voxel are the occupied voxels of its (2 reach + 1)^3 block (itself
+    included, `block_neighbours`). With `return_projected`, also returns each point projected
+    onto its neighbourhood's plane, where the depth noise is averaged out
+    (docs/chapter6.md#normals-from-voxel-blocks).
     """
     V = cloud.points
     j = block_neighbours(cloud, reach) if neighbours is None else neighbours
@@ -399,7 +367,7 @@ def crop_mask(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 def run_pipeline(points_W, config: PipelineConfig, viewpoint_W: Optional[np.ndarray] = None, *,
                  cropped: bool = False, timings: Optional[dict] = None,
                  points_in: Optional[int] = None) -> PipelineResult:
-    """Runs every stage on a cloud in World (N x 3, m); see the module docstring.
+    """Runs every stage on a cloud in World (N x 3, m); see docs/chapter6.md#stages.
 
     `viewpoint_W` is the camera's position (normals face it, thresholds grow with the range from
     it); None puts it far above the room (normals face up, thresholds do not grow). `cropped`
