@@ -1,28 +1,13 @@
 """A COM path for HOAP-3 through the perceived room (thesis 6.3.1 and 6.4.1), ready for the
 walking footstep planner.
 
-`plan_com_path(environment, start_xy, goal_xy, ...)`:
+`plan_com_path(environment, start_xy, goal_xy, ...)` -> `PlanResult`: the free space of a disc
+of radius ``robot_radius + margin`` (`FreeSpace`), RRT-Connect (seeded), shortcutting, corners
+rounded by arcs no tighter than ``min_corner_radius`` (else left sharp, and the walker turns
+there in place), and resampling. The default ``min_corner_radius`` (0.2 m) is the tightest arc
+`plan_along_path` walks at full step length.
 
-1. the free space: a disc of radius R = ``robot_radius + margin`` clear of every obstacle's
-   footprint and of the walls (`hoap_drake.planning.free_space.FreeSpace`);
-2. RRT-Connect between start and goal (`hoap_drake.planning.rrt`), seeded;
-3. shortcutting: ``shortcut_attempts`` random pairs of points along the path are joined when
-   the straight motion between them is free, then a greedy pass joins each vertex to the
-   farthest one it sees. Shortcuts must keep ``R + smoothing_allowance`` (falling back to R
-   where that is impossible), which leaves room to round the corners;
-4. corners rounded by circular arcs of radius ``corner_radius``, shrunk (by 20 % at a time)
-   until the arc keeps clearance R, but not below ``min_corner_radius``: a corner whose arc does
-   not fit stays sharp, and the walker turns there in place;
-5. resampled: points at most ``spacing`` apart, arcs in steps turning at most
-   ``max_vertex_turn``.
-
-The walking planner (`hoap_drake.walking.footsteps.plan_along_path`) walks the path in steps of
-at most its ``step_length`` and turns in place at vertices turning more than ``max_step_yaw``;
-arcs of radius >= step_length / max_step_yaw (0.2 m with the default gait, the default
-``min_corner_radius``) are walked at full step length without turning in place; a tighter arc
-would shorten every step of its piece of path, so it is left as a sharp corner instead.
-`PlanResult.curvature_max` reports the tightest arc's curvature (1/m) and
-`PlanResult.sharp_corners` how many corners stayed sharp.
+Derivations and findings: docs/chapter6.md#com-path
 """
 
 import dataclasses
@@ -320,8 +305,8 @@ def plan_com_path(environment: Environment, start_xy, goal_xy, *,
 
     The COM's disc of radius ``robot_radius + margin`` keeps clear of every obstacle of
     `environment` and of its room bounds; the path is RRT-Connect's (seeded: the same seed gives
-    the same path), shortcut, its corners rounded and resampled (module docstring). Raises
-    PlanningError naming the obstacle when the start or goal is in collision, and with the
+    the same path), shortcut, its corners rounded and resampled (docs/chapter6.md#com-path).
+    Raises PlanningError naming the obstacle when the start or goal is in collision, and with the
     search statistics (iterations, tree sizes, closest approach) when no path is found within
     `max_iterations`.
     """

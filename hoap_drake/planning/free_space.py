@@ -1,19 +1,12 @@
-"""The free space of the COM in the plane: a disc of radius R = robot radius + safety margin
-(thesis 6.4.1: "the dimensions of the robot plus a security quantity") that must keep clear of
-every obstacle's footprint (an oriented rectangle) and stay inside the room.
+"""The free space of the COM in the plane (thesis 6.4.1).
 
-`FreeSpace` answers exactly, and fast:
+A disc of radius R = robot radius + safety margin must keep clear of every obstacle's
+footprint (an oriented rectangle) and stay inside the room. `FreeSpace` answers exactly and
+fast: ``clearance(P)`` (exact distance, negative inside an obstacle or outside the room,
+vectorised), ``point_free(q)`` and ``segment_free(a, b)`` (a grid of exact clearances for
+bounds, the exact test only near the boundary).
 
-- ``clearance(P)``: the exact distance from points to the nearest obstacle footprint or wall
-  (negative inside an obstacle or outside the room), vectorised;
-- ``point_free(q)`` / ``segment_free(a, b)``: whether the disc at q (along the segment a-b)
-  keeps clearance >= R. Both first consult a grid of exact clearances at cell centres: the
-  clearance is 1-Lipschitz, so ``grid(c) - |q - c|`` is a lower bound at q and
-  ``grid(c) + |q - c|`` an upper bound. A segment is walked by sphere tracing on the lower
-  bound; only when a bound is inconclusive (within about one cell of the boundary) is the exact
-  test run (point to rectangle, or segment to rectangle: zero when they intersect, otherwise
-  the least of the endpoint-to-rectangle and corner-to-segment distances). So the answers are
-  exact, and in open space cost one grid lookup per step.
+Derivations and findings: docs/chapter6.md#free-space
 """
 
 import math
@@ -24,7 +17,7 @@ from hoap_drake.errors import DataError
 
 
 class FreeSpace:
-    """See the module docstring.
+    """The COM's free space (docs/chapter6.md#free-space).
 
     Args:
       footprints: list of (name, centre (2,), yaw, half sizes (2,)) of the obstacles' rectangles.

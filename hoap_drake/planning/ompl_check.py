@@ -1,15 +1,12 @@
 """The same COM query through OMPL's RRTConnect, as an independent check (optional: the
 ``[bench]`` extra's ``ompl`` package, 2.x Python bindings).
 
-OMPL plans in a 2-D `RealVectorStateSpace` bounded by the room shrunk by R, with our
-`FreeSpace.point_free` as its state validity checker; it checks motions by sampling states at
-``resolution`` (a fraction of the space's extent), so its raw path is then verified with our
-exact motion test (`ompl_plan` reports ``exact_valid``). ``simplify`` runs OMPL's own
-path simplifier (shortcutting and smoothing), the counterpart of our shortcutting.
+`ompl_plan` plans with `FreeSpace.point_free` as OMPL's validity checker and verifies the raw
+path with our exact motion test (``exact_valid``); ``simplify`` runs OMPL's path simplifier.
+`ompl_plan_environment` does the same from an `Environment`. Only the first query of a process
+is reproducible (OMPL's seed can be set only once).
 
-OMPL's random seed can be set only before its first random number in a process
-(``ompl.util.RNG.setSeed``); later calls cannot reseed it, so only the first query of a process
-is reproducible.
+Derivations and findings: docs/chapter6.md#ompl-check
 """
 
 import math

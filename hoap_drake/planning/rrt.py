@@ -1,16 +1,13 @@
 """Bi-directional RRT (RRT-Connect, Kuffner and LaValle 2000), thesis 6.3.1, algorithms 5-8.
 
-- EXTEND(T, q) (algorithm 5): the nearest vertex q_near of T steps towards q by at most
-  ``step``; if the motion q_near -> q_new is free, q_new joins T and the result is REACHED when
-  q_new = q, else ADVANCED; otherwise TRAPPED.
-- CONNECT(T, q) (algorithm 7): EXTEND repeatedly while it ADVANCES (greedy).
-- The planner (algorithm 8): trees T_a at the start and T_b at the goal; each iteration samples
-  q_rand in the free space, EXTENDs T_a towards it and, unless trapped, CONNECTs T_b to the new
-  vertex; REACHED joins the trees into the path; then the trees swap roles.
+EXTEND (algorithm 5), CONNECT (algorithm 7) and the planner (algorithm 8), with trees from the
+start and the goal that swap roles each iteration.
 
 `rrt_connect` is generic over a configuration space given by callables (sampling, point and
 motion validity); randomness only through the `numpy.random.Generator` passed in, so a seed
 gives the same path. Failure raises `PlanningError` with the statistics.
+
+Derivations and findings: docs/chapter6.md#rrt-connect
 """
 
 import dataclasses
