@@ -43,6 +43,14 @@ def write_text_atomic(path: Path, text: str) -> Path:
     return write_atomic(path, write)
 
 
+def write_bytes_atomic(path: Path, data: bytes) -> Path:
+    """Writes `data` to `path` atomically."""
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(data)
+    return write_atomic(path, write)
+
+
 def write_json_atomic(path: Path, data: Any) -> Path:
     """Writes `data` as indented JSON; NaN and infinities become null (strict JSON)."""
     return write_text_atomic(path, json.dumps(_finite(data), indent=2, sort_keys=False) + "\n")

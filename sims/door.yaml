@@ -34,7 +34,7 @@ log_period: 0.01
 robot:
   model_instance: hoap3
   initial_posture: standing
-door:
+task: !DoorTask
   plan: ""
   plan_source: innovation
   gait:

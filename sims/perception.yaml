@@ -1,4 +1,3 @@
-kind: perception
 # The room camera sees HOAP-3's room; the front end finds the floor and the obstacles (thesis
 # 6.2), and RRT-Connect plans the COM path from beside the chair to the door (6.3.1).
 # Drake's YAML tags are written as `_tag:` keys (`{_tag: "!Rpy", deg: [...]}` is `!Rpy {deg: [...]}`)
@@ -53,65 +52,66 @@ directives:
     parent: world
     child: bucket::body
     X_PC: {translation: [0.65, 0.4, 0.0]}
-obstacles: [chair, box_large, box_medium, box_small, box_flat, bucket]
-floor_height: 0.0
-# An Asus Xtion-class RGB-D camera (thesis 6.2.1): 640 x 480 at 30 Hz, 58 x 45 degree field of
-# view, mounted 2.2 m high on the west wall and pitched 55 degrees down (optical axis +z of the
-# camera frame, image x to the right: rpy [-145, 0, -90] deg looks along +x, tilted down). It
-# sees the floor from x = -0.96 m (nearer the west wall is below its field of view) to the east
-# wall, and over it.
-camera:
-  name: room_camera
-  width: 640
-  height: 480
-  fps: 30.0
-  focal: {_tag: "!FovDegrees", y: 45.0}
-  clipping_near: 0.1
-  clipping_far: 10.0
-  z_near: 0.3
-  z_far: 6.0
-  rgb: true
-  depth: true
-  renderer_name: vtk
-  renderer_class: {_tag: "!RenderEngineVtkParams"}
-  X_PB:
-    translation: [-1.45, 0.0, 2.2]
-    rotation: {_tag: "!Rpy", deg: [-145.0, 0.0, -90.0]}
-# Depth error sigma(z) = a + b z^2 from 3 mm at 0.5 m to 4 cm at 5 m (Khoshelham and Elberink).
-noise:
-  sigma_near: 0.003
-  range_near: 0.5
-  sigma_far: 0.04
-  range_far: 5.0
-  min_range: 0.5
-  max_range: 5.0
-  dropout: 0.002
-# The front end (hoap_drake.perception.pipeline; SI units, radians): the known room is cropped
-# (2 cm inside the walls, up to 1 m high), 3 cm voxels (at least 4 points each), PCA normals of
-# the 3 x 3 x 3 voxel block, RANSAC floor (threshold 12 mm + 1.5 mm per m^2 of range, like the
-# noise), walls' remains dropped by their normals, Euclidean clustering at 6.5 cm (algorithm 4).
-pipeline:
-  room_bounds: [-1.5, 1.5, -1.2, 1.2]
-  wall_margin: 0.02
-  wall_band: 0.09
-  crop_z: [-0.2, 1.0]
-  voxel_size: 0.03
-  min_points_per_voxel: 4
-  floor_threshold: 0.012
-  floor_threshold_range2: 0.0015
-  min_floor_fraction: 0.3
-  cluster_tolerance: 0.065
-  min_cluster_size: 12
-  min_obstacle_height: 0.035
-# The COM path: RRT-Connect for HOAP-3's footprint disc (0.0965 m radius) plus a 5 cm margin,
-# from beside the chair to the door; `path:` (hoap_drake.planning.com_path.PathConfig) tunes
-# the step, shortcutting and corner rounding.
-planner:
-  start_xy: [-0.77, -0.45]
-  goal_xy: [1.2, 0.43]
-  margin: 0.05
-  max_iterations: 5000
 visualization:
   publish_period: 0.05
   publish_contacts: false
 record: true
+task: !PerceptionTask
+  obstacles: [chair, box_large, box_medium, box_small, box_flat, bucket]
+  floor_height: 0.0
+  # An Asus Xtion-class RGB-D camera (thesis 6.2.1): 640 x 480 at 30 Hz, 58 x 45 degree field of
+  # view, mounted 2.2 m high on the west wall and pitched 55 degrees down (optical axis +z of the
+  # camera frame, image x to the right: rpy [-145, 0, -90] deg looks along +x, tilted down). It
+  # sees the floor from x = -0.96 m (nearer the west wall is below its field of view) to the east
+  # wall, and over it.
+  camera:
+    name: room_camera
+    width: 640
+    height: 480
+    fps: 30.0
+    focal: {_tag: "!FovDegrees", y: 45.0}
+    clipping_near: 0.1
+    clipping_far: 10.0
+    z_near: 0.3
+    z_far: 6.0
+    rgb: true
+    depth: true
+    renderer_name: vtk
+    renderer_class: {_tag: "!RenderEngineVtkParams"}
+    X_PB:
+      translation: [-1.45, 0.0, 2.2]
+      rotation: {_tag: "!Rpy", deg: [-145.0, 0.0, -90.0]}
+  # Depth error sigma(z) = a + b z^2 from 3 mm at 0.5 m to 4 cm at 5 m (Khoshelham and Elberink).
+  noise:
+    sigma_near: 0.003
+    range_near: 0.5
+    sigma_far: 0.04
+    range_far: 5.0
+    min_range: 0.5
+    max_range: 5.0
+    dropout: 0.002
+  # The front end (hoap_drake.perception.pipeline; SI units, radians): the known room is cropped
+  # (2 cm inside the walls, up to 1 m high), 3 cm voxels (at least 4 points each), PCA normals of
+  # the 3 x 3 x 3 voxel block, RANSAC floor (threshold 12 mm + 1.5 mm per m^2 of range, like the
+  # noise), walls' remains dropped by their normals, Euclidean clustering at 6.5 cm (algorithm 4).
+  pipeline:
+    room_bounds: [-1.5, 1.5, -1.2, 1.2]
+    wall_margin: 0.02
+    wall_band: 0.09
+    crop_z: [-0.2, 1.0]
+    voxel_size: 0.03
+    min_points_per_voxel: 4
+    floor_threshold: 0.012
+    floor_threshold_range2: 0.0015
+    min_floor_fraction: 0.3
+    cluster_tolerance: 0.065
+    min_cluster_size: 12
+    min_obstacle_height: 0.035
+  # The COM path: RRT-Connect for HOAP-3's footprint disc (0.0965 m radius) plus a 5 cm margin,
+  # from beside the chair to the door; `path:` (hoap_drake.planning.com_path.PathConfig) tunes
+  # the step, shortcutting and corner rounding.
+  planner:
+    start_xy: [-0.77, -0.45]
+    goal_xy: [1.2, 0.43]
+    margin: 0.05
+    max_iterations: 5000

@@ -36,7 +36,7 @@ robot:
   initial_posture: seated
   initial_joint_noise: 0.0
 ground_model: floor
-standup:
+task: !StandUpTask
   trajectory: recording
   start_hold: 1.0
   end_hold: 3.0

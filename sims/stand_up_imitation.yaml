@@ -36,7 +36,7 @@ robot:
   initial_posture: seated
   initial_joint_noise: 0.0
 ground_model: floor
-standup:
+task: !StandUpTask
   trajectory: imitation
   # Learned robustly (thesis algorithms 2 and 3): the reward of the 3-link model identified on
   # this simulated HOAP-3 (replaying the real stand-up), with the ZMP, torque and joint

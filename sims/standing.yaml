@@ -24,3 +24,4 @@ robot:
   model_instance: hoap3
   initial_posture: standing
   initial_joint_noise: 0.002
+task: !PostureTask {}

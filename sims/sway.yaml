@@ -25,14 +25,15 @@ robot:
   model_instance: hoap3
   initial_posture: standing
   initial_joint_noise: 0.0
-# Hip roll +a with ankle roll -a on both legs keeps the soles flat and the pelvis level while it
-# moves sideways by about 0.21 m * sin(a); a = 0.1 rad gives 21 mm.
-motion:
-- time: 0.5
-  offsets: {}
-- time: 2.0
-  offsets: {RLEG_JOINT2: 0.1, LLEG_JOINT2: 0.1, RLEG_JOINT6: -0.1, LLEG_JOINT6: -0.1}
-- time: 3.5
-  offsets: {RLEG_JOINT2: -0.1, LLEG_JOINT2: -0.1, RLEG_JOINT6: 0.1, LLEG_JOINT6: 0.1}
-- time: 5.0
-  offsets: {}
+task: !PostureTask
+  # Hip roll +a with ankle roll -a on both legs keeps the soles flat and the pelvis level while it
+  # moves sideways by about 0.21 m * sin(a); a = 0.1 rad gives 21 mm.
+  motion:
+  - time: 0.5
+    offsets: {}
+  - time: 2.0
+    offsets: {RLEG_JOINT2: 0.1, LLEG_JOINT2: 0.1, RLEG_JOINT6: -0.1, LLEG_JOINT6: -0.1}
+  - time: 3.5
+    offsets: {RLEG_JOINT2: -0.1, LLEG_JOINT2: -0.1, RLEG_JOINT6: 0.1, LLEG_JOINT6: 0.1}
+  - time: 5.0
+    offsets: {}

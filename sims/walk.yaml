@@ -26,7 +26,7 @@ robot:
   model_instance: hoap3
   initial_posture: standing
   initial_joint_noise: 0.0
-walk:
+task: !WalkTask
   n_steps: 12
   first_swing: R
   gait:

@@ -25,7 +25,7 @@ robot:
   model_instance: hoap3
   initial_posture: standing
   initial_joint_noise: 0.0
-walk:
+task: !WalkTask
   path:
   - [0.0000, 0.0000]
   - [0.0695, 0.0061]

@@ -77,7 +77,7 @@ from hoap_drake.io import (
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
 
 __all__ = [
-    "FractionalScenario",
+    "FractionalTask",
     "load",
     "describe",
     "run",
@@ -172,12 +172,9 @@ class ParallelConfig:
 
 
 @dataclasses.dataclass
-class FractionalScenario:
-    """A run of the ``fractional`` kind; see the module docstring and ``sims/fractional.yaml``."""
+class FractionalTask:
+    """Chapter 5's experiment (module docstring); a scenario's ``task: !FractionalTask``."""
 
-    kind: str = "fractional"
-    description: str = ""
-    random_seed: int = 0
     time_step: float = 0.001
     plant: PlantConfig = dataclasses.field(default_factory=PlantConfig)
     reference: ReferenceConfig = dataclasses.field(default_factory=ReferenceConfig)
@@ -191,19 +188,8 @@ class FractionalScenario:
     full_robot: FullRobotConfig = dataclasses.field(default_factory=FullRobotConfig)
 
 
-def load(path) -> FractionalScenario:
-    """Load and check a ``kind: fractional`` file; ConfigError naming the file (and line)."""
-    from hoap_drake.scenarios.config import load_typed_file
-
-    config = load_typed_file(path, FractionalScenario)
-    validate(config, where=str(path))
-    return config
-
-
-def validate(c: FractionalScenario, where: str = "fractional") -> None:
+def validate(c: FractionalTask, where: str = "fractional") -> None:
     """ConfigError naming ``where`` and the field for values the loader cannot check."""
-    if c.kind != "fractional":
-        raise ConfigError(f"{where}: kind must be 'fractional', got {c.kind!r}")
     try:
         TriplePendulumParams(tuple(c.plant.lengths), tuple(c.plant.masses))
         c.approximation.validate(f"{where}: approximation")
@@ -242,7 +228,7 @@ def validate(c: FractionalScenario, where: str = "fractional") -> None:
                               f"knot_times entry")
 
 
-def _regions(c: FractionalScenario, duration: float):
+def _regions(c: FractionalTask, duration: float):
     if c.reference.regions:
         scale = duration / c.reference.duration
         intervals = [[a * scale, b * scale] for a, b in c.reference.regions]
@@ -253,14 +239,6 @@ def _regions(c: FractionalScenario, duration: float):
     return check_intervals(intervals, duration, where="reference.regions")
 
 
-def describe(config: FractionalScenario) -> str:
-    """One line for ``hoap-drake list``."""
-    if config.description:
-        return config.description
-    return (f"fractional-order vs PID control of the triple pendulum ({config.reference.duration:g} s "
-            f"stand-up, +{config.load.added_mass[0]:g} kg per link)")
-
-
 # --------------------------------------------------------------------------------------------
 # The experiment's parts
 # --------------------------------------------------------------------------------------------
@@ -268,7 +246,7 @@ def describe(config: FractionalScenario) -> str:
 class Setup:
     """What every part needs: parameters, reference, regions, operating points, schedule."""
 
-    config: FractionalScenario
+    config: FractionalTask
     seed: int
     nominal: TriplePendulumParams
     overloaded: TriplePendulumParams
@@ -282,8 +260,7 @@ class Setup:
         return self.config.time_step
 
 
-def prepare(config: FractionalScenario, seed: int | None = None,
-            duration: float | None = None) -> Setup:
+def prepare(config: FractionalTask, seed: int, duration: float | None = None) -> Setup:
     """Reference (rescaled to ``duration`` if given), regions, linearisations, schedule."""
     c = config
     nominal = TriplePendulumParams(tuple(c.plant.lengths), tuple(c.plant.masses))
@@ -302,7 +279,7 @@ def prepare(config: FractionalScenario, seed: int | None = None,
     points = operating_points(nominal, reference, boundaries)
     schedule = Schedule(boundaries, c.schedule.mode, np.array([p.q0 for p in points]),
                         c.schedule.hysteresis)
-    return Setup(c, c.random_seed if seed is None else int(seed), nominal, overloaded, reference,
+    return Setup(c, int(seed), nominal, overloaded, reference,
                  boundaries, points, schedule)
 
 
@@ -493,9 +470,12 @@ def approximation_report(setup: Setup, gains: dict) -> dict:
 # --------------------------------------------------------------------------------------------
 # The run
 # --------------------------------------------------------------------------------------------
-def run(config: FractionalScenario, name: str, out_dir, *, seed: int | None = None,
+def run(config: FractionalTask, name: str, out_dir, *, seed: int, robot_scenario=None,
         duration: float | None = None, quiet: bool = True, record: bool | None = None) -> dict:
-    """Run the experiment and write its outputs into ``out_dir``; return the summary."""
+    """Run the experiment and write its outputs into ``out_dir``; return the summary.
+
+    `robot_scenario` is the loaded robot scenario of ``full_robot.scenario`` (needed when
+    ``full_robot.enabled``); `duration` rescales the stand-up (None: ``reference.duration``)."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
     setup = prepare(config, seed, duration)
@@ -528,7 +508,7 @@ def run(config: FractionalScenario, name: str, out_dir, *, seed: int | None = No
     full = None
     recording_html = None
     if c.full_robot.enabled:
-        full, recording_html = _run_full_robot(setup, gains, record, quiet)
+        full, recording_html = _run_full_robot(setup, gains, robot_scenario, record, quiet)
 
     approx = approximation_report(setup, gains)
     metrics = _metrics(setup, tuned, runs, frozen, margins, sweep, full, approx)
@@ -551,16 +531,12 @@ def run(config: FractionalScenario, name: str, out_dir, *, seed: int | None = No
     return summary
 
 
-def _run_full_robot(setup: Setup, gains: dict, record, quiet: bool):
-    from hoap_drake.control.full_robot import (
-        BuildFullRobotLoop,
-        full_robot_scenario,
-        make_meshcat,
-        simulate_full_robot,
-    )
+def _run_full_robot(setup: Setup, gains: dict, scenario, record, quiet: bool):
+    from hoap_drake.control.full_robot import BuildFullRobotLoop, make_meshcat, simulate_full_robot
 
     fc = setup.config.full_robot
-    scenario = full_robot_scenario(fc)
+    if scenario is None:
+        raise ConfigError("full_robot.enabled needs the robot scenario of full_robot.scenario")
     do_record = fc.record and record is not False
     results = {}
     html = None
@@ -779,7 +755,7 @@ def _bode_plots(setup: Setup, tuned, folder: Path, plt) -> None:
 # --------------------------------------------------------------------------------------------
 # Seed study: how much of the verdict is the DE run's luck
 # --------------------------------------------------------------------------------------------
-def seed_study(config: FractionalScenario, seeds: list[int], *, quiet: bool = True,
+def seed_study(config: FractionalTask, seeds: list[int], *, quiet: bool = True,
                nonlinear: bool = True) -> dict:
     """Tune with each seed and record, per controller, the overloaded runs' verdicts and the
     region mass margins. Returns ``{"seeds": [...], "per_seed": [...], "summary": {...}}``."""

@@ -125,13 +125,6 @@ class FullRobotConfig:
             raise ConfigError(f"{where}.log_period: must be positive, s")
 
 
-def _robot_scenario(name_or_path: str):
-    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
-
-    _, path = resolve_scenario(name_or_path)
-    return load_scenario(path)
-
-
 def joint_reference(plant, model, reference: StandupReference, sample_period: float = 0.02):
     """The desired joint state trajectory ``[q; v]`` in actuator order: ``sagittal_posture``
     of the pendulum reference for the legs and the waist, the standing posture's arms, head
@@ -402,9 +395,3 @@ def simulate_full_robot(loop: FullRobotLoop, duration: float | None = None, *,
 def make_meshcat() -> Meshcat:
     """A Meshcat on a free localhost port."""
     return Meshcat(MeshcatParams(host="localhost", port=0))
-
-
-def full_robot_scenario(config: FullRobotConfig):
-    """The robot scenario named by ``config.scenario`` (its loader raises ConfigError naming
-    the file when it is invalid)."""
-    return _robot_scenario(config.scenario)

@@ -33,6 +33,11 @@ PACKAGE_NAME = "hoap_drake"
 SOLE_FRAMES = {"R": "RLEG_SOLE", "L": "LLEG_SOLE"}
 BASE_BODY = "WAIST_LINK"
 TRUNK_BODY = "BODY_LINK"
+#: Sizes of HOAP-3's model: actuated joints, positions (floating base quaternion + xyz + joints)
+#: and velocities (floating base spatial velocity + joints).
+NJ = len(JOINT_NAMES)
+NQ = 7 + NJ
+NV = 6 + NJ
 
 
 def RegisterHoap3Package(parser: Parser) -> None:
@@ -233,3 +238,13 @@ def standing_base_pose(plant: MultibodyPlant, context, model: ModelInstanceIndex
                          "and on one plane; use a posture with flat soles (e.g. sagittal_posture)")
     p_mid = 0.5 * X_WL.translation()  # the right sole is at the origin
     return RigidTransform([-p_mid[0], -p_mid[1], 0.0]) @ X_WB
+
+
+def standing_com_height(plant: MultibodyPlant, model: ModelInstanceIndex,
+                        posture_name: str = "standing") -> float:
+    """The COM height of a named posture standing flat on the floor, m (0.299 m for HOAP-3's
+    `standing`): the walking planners' ``zc`` when a config gives 0."""
+    context = plant.CreateDefaultContext()
+    X_WB = standing_base_pose(plant, context, model, posture(posture_name))
+    plant.SetFreeBodyPose(context, plant.GetBodyByName(BASE_BODY, model), X_WB)
+    return float(plant.CalcCenterOfMassPositionInWorld(context, [model])[2])

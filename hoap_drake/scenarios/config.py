@@ -2,11 +2,12 @@
 
 A scenario (``sims/NAME.yaml``) holds the seed and duration, Drake's `SimulatorConfig`,
 `MultibodyPlantConfig`, `ModelDirective`s placing HOAP-3 and its world, Drake's
-`VisualizationConfig`, and our sections: the robot's initial posture, a joint-space motion of
-keyframes, fall detection and logging. Unknown keys and wrong types are errors
-(`yaml_load_typed` with `allow_yaml_with_no_schema=False`), reported on one line with the file.
+`VisualizationConfig`, the robot's start, fall detection, logging, and one ``task``: a tagged
+variant (``task: !WalkTask {...}``), one of `TaskConfig`'s types, each defined by its task module.
+Unknown keys, unknown tags and wrong types are errors (`yaml_load_typed`), reported on one line
+with the file and line. `apply_overrides` sets any field from ``a.b.c=value`` text, type-checked
+by the same loader.
 """
-
 
 import dataclasses
 import math
@@ -14,18 +15,26 @@ import re
 import typing
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.parsing import ModelDirective, PackageMap
 from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
-from hoap_drake.errors import ConfigError, HoapDrakeError
-from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES, complete_posture, posture
-from hoap_drake.robot.joints import JOINT_NAMES
-from hoap_drake.learning.door_learning import DoorLearnConfig
-from hoap_drake.walking.footsteps import GaitConfig
-from hoap_drake.walking.planner import PlannerConfig
+from hoap_drake.errors import ConfigError
+from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES
+from hoap_drake.scenarios.door import DoorTask
+from hoap_drake.scenarios.fractional import FractionalTask
+from hoap_drake.scenarios.perception import PerceptionTask
+from hoap_drake.scenarios.posture import PostureTask
+from hoap_drake.scenarios.stand_up import StandUpTask
+from hoap_drake.scenarios.walk import WalkTask
+
+#: The task variants a scenario can hold, tagged in YAML by the class name (``!WalkTask``).
+TaskConfig = typing.Union[PostureTask, WalkTask, StandUpTask, DoorTask, FractionalTask,
+                          PerceptionTask]
+TASK_TYPES = typing.get_args(TaskConfig)
 
 #: The folder of shipped scenario files.
 SIMS_DIR = Path(__file__).resolve().parents[2] / "sims"
@@ -53,14 +62,6 @@ class RobotConfig:
 
 
 @dataclasses.dataclass
-class Keyframe:
-    """A posture target at a time: the initial posture plus joint offsets (rad by joint name)."""
-
-    time: float = 0.0
-    offsets: dict[str, float] = dataclasses.field(default_factory=dict)
-
-
-@dataclasses.dataclass
 class FallConfig:
     """When a run counts as fallen (checked at every simulator step).
 
@@ -71,113 +72,6 @@ class FallConfig:
 
     min_torso_height: float = 0.15
     max_torso_tilt: float = math.radians(45.0)
-
-
-@dataclasses.dataclass
-class WalkConfig:
-    """A walk (thesis 2.3): footsteps from a straight line or a COM path, the COM planner, and
-    the walking controller.
-
-    Attributes:
-      gait: step length, width, time, double-support fraction, swing height, holds.
-      n_steps: steps of a straight walk (used when `path` is empty).
-      path: COM path waypoints [[x, y], ...] in m, starting at the robot's initial position;
-        empty for a straight walk along the initial heading.
-      first_swing: the foot that steps first on a straight walk, ``R`` or ``L``.
-      planner: the COM planner (`hoap_drake.walking.planner.PlannerConfig`).
-      feedforward: feed the inverse-dynamics torques to the actuators (else PD alone).
-    """
-
-    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
-    n_steps: int = 12
-    path: list[list[float]] = dataclasses.field(default_factory=list)
-    first_swing: str = "R"
-    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
-    feedforward: bool = True
-
-
-@dataclasses.dataclass
-class StandupConfig:
-    """Standing up from a chair (thesis ch. 3): which 3-link trajectory HOAP-3 tracks.
-
-    Attributes:
-      trajectory: ``recording`` (the real HOAP-3's own stand-up, ../shared/data/hoap3-standup),
-        ``imitation`` or ``innovation`` (learned from the human reward template, thesis ch. 3).
-      recording_dir: the recording's folder; empty: the shared one
-        (`hoap_drake.robot.recording.shared_standup_dir`).
-      learned_dir: a `hoap-drake standup learn` output for imitation / innovation; empty: learn
-        them at build time from the synthetic demonstrations of the scenario's seed.
-      learning_model: the 3-link model learned on at build time: ``table_3_1`` (fitted to the
-        real HOAP-3), ``simulated`` (identified on this simulated HOAP-3; see
-        `hoap_drake.scenarios.stand_up.identify_simulated_hoap3`) or ``robust`` (the reward
-        of the identified model, with the ZMP, torque and joint constraints holding on it and
-        on table 3.1's model at once; `hoap_drake.learning.problems.RobotStandup`
-        ``constraint_models``).
-      zmp_margin: metres the learning's ZMP constraint keeps inside both edges of the sole
-        (0-108 mm from the heel); 0 by default (the thesis' constraint as it is).
-      start_hold: seconds seated before the motion starts.
-      end_hold: seconds standing after it ends.
-      cutoff_hz: the smoothing of the recorded angles (`smooth_derivatives`).
-    """
-
-    trajectory: str = "recording"
-    recording_dir: str = ""
-    learned_dir: str = ""
-    learning_model: str = "table_3_1"
-    zmp_margin: float = 0.0
-    start_hold: float = 1.0
-    end_hold: float = 3.0
-    cutoff_hz: float = 5.0
-
-
-@dataclasses.dataclass
-class DoorConfig:
-    """Opening a door (thesis ch. 4): the learned plan and how the robot carries it out.
-
-    Attributes:
-      plan: a DoorPlan file (``plan_imitation.json`` / ``plan_innovation.json`` of `hoap-drake
-        door learn`); empty: learn the plans at build time (see `learning`).
-      plan_source: which learned plan to execute when learning at build time: ``imitation``
-        or ``innovation``.
-      demos_dir: the demonstrations to learn from at build time; empty: the synthetic set of
-        the learning's seed.
-      door_model: the door's model instance (its frame is the task frame D; weld it at the
-        world's origin).
-      gait: the walking gait of the approach; the pull-back walks it backwards.
-      planner: the COM planner (as in a walk).
-      reach_settle: seconds between the end of the hand's reach and the start of the pull-back
-        (the grasp switches on at the end of the reach).
-      pull_initial_hold: seconds standing, holding the knob with the arm passive, before the
-        first backward step.
-      release_settle: seconds standing at the end of the pull-back with the arm holding its
-        angles again, before the hand lets go (see `DoorTimeline`).
-      final_hold: seconds standing after the release.
-      grasp_tolerance: the grasp switches on only if the grasp point is this close to the
-        knob's centre at the end of the reach, m; otherwise the run fails ("missed the knob").
-      reach_gain: the arm's task-space gain, 1/s.
-      pull_arm: the arm during the pull-back: ``passive`` (the thesis: motors off) or
-        ``compensated`` (its PD still follows it, but its weight is carried by feed-forward
-        torques, not hung on the knob); see `door_control.PULL_ARM_MODES`.
-      pass_margin: the clearance the robot needs on top of its width to pass the door, m (the
-        simulation's criterion; the learning's own margin is ``learning.pass_margin``).
-      learning: the door learning's settings, used when `plan` is empty.
-    """
-
-    plan: str = ""
-    plan_source: str = "innovation"
-    demos_dir: str = ""
-    door_model: str = "door"
-    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
-    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
-    reach_settle: float = 0.5
-    pull_initial_hold: float = 0.5
-    release_settle: float = 0.5
-    final_hold: float = 1.0
-    grasp_tolerance: float = 0.015
-    reach_gain: float = 10.0
-    pull_arm: str = "passive"
-    pass_margin: float = 0.02
-    learning: DoorLearnConfig = dataclasses.field(default_factory=DoorLearnConfig)
 
 
 @dataclasses.dataclass
@@ -195,14 +89,22 @@ class Scenario:
     visualization: VisualizationConfig = dataclasses.field(
         default_factory=lambda: VisualizationConfig(publish_period=1 / 32))
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
-    motion: list[Keyframe] = dataclasses.field(default_factory=list)
     fall: FallConfig = dataclasses.field(default_factory=FallConfig)
     log_period: float = 0.005
     record: bool = True
     ground_model: str = "floor"
-    walk: typing.Optional[WalkConfig] = None
-    standup: typing.Optional[StandupConfig] = None
-    door: typing.Optional[DoorConfig] = None
+    task: TaskConfig = dataclasses.field(default_factory=PostureTask)
+
+
+#: Top-level keys of the old scenario format -> what to write instead.
+_OLD_KEYS = {
+    "kind": "replace `kind: NAME` and the kind's sections by `task: !FractionalTask {...}` or "
+            "`task: !PerceptionTask {...}`",
+    "walk": "move the `walk:` section under `task: !WalkTask`",
+    "standup": "move the `standup:` section under `task: !StandUpTask`",
+    "door": "move the `door:` section under `task: !DoorTask`",
+    "motion": "move the `motion:` keyframes under `task: !PostureTask`",
+}
 
 
 def load_typed_file(path, schema):
@@ -217,6 +119,12 @@ def load_typed_file(path, schema):
                                allow_yaml_with_no_schema=False)
     except (RuntimeError, ValueError, TypeError, AssertionError) as e:
         message = " ".join(str(e).split())
+        unknown = re.search(r"The fields \[([^\]]*)\] were unknown", message)
+        if schema is Scenario and unknown:
+            old = [k for k in re.findall(r"'([^']+)'", unknown.group(1)) if k in _OLD_KEYS]
+            if old:
+                raise ConfigError(f"{path}{_locate(path, repr(old[0]))}: old scenario format: "
+                                  f"{_OLD_KEYS[old[0]]} (see sims/*.yaml)") from e
         raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
 
 
@@ -241,36 +149,10 @@ def _locate(path: Path, message: str) -> str:
     return ""
 
 
-def _validate_door(d: DoorConfig, names: list[str], where: str) -> None:
-    if d.plan_source not in ("imitation", "innovation"):
-        raise ConfigError(f"{where}: door.plan_source {d.plan_source!r} must be 'imitation' or "
-                          "'innovation'")
-    if d.pull_arm not in ("passive", "compensated"):
-        raise ConfigError(f"{where}: door.pull_arm {d.pull_arm!r} must be 'passive' or "
-                          "'compensated'")
-    if d.door_model not in names:
-        raise ConfigError(f"{where}: door.door_model {d.door_model!r} is not added by a "
-                          f"directive (the directives add {names})")
-    for field in ("reach_settle", "pull_initial_hold", "release_settle", "final_hold"):
-        if not getattr(d, field) > 0:
-            raise ConfigError(f"{where}: door.{field} must be a positive number of seconds, "
-                              f"got {getattr(d, field)}")
-    for field in ("grasp_tolerance", "reach_gain", "pass_margin"):
-        if not getattr(d, field) > 0:
-            raise ConfigError(f"{where}: door.{field} must be positive, got {getattr(d, field)}")
-    if d.plan and not Path(d.plan).expanduser().is_file():
-        raise ConfigError(f"{where}: door.plan {d.plan!r} is not a file; give a DoorPlan from "
-                          "`hoap-drake door learn --out DIR` (DIR/plan_innovation.json) or '' to "
-                          "learn at build time")
-    try:
-        d.gait.validate()
-    except HoapDrakeError as e:
-        raise ConfigError(f"{where}: door.gait: {e}") from e
-    d.planner.validate(f"{where}: door.planner")
-
-
 def validate_scenario(s: Scenario, where: str) -> None:
-    """Checks the values Drake's loader cannot: ranges, names, postures."""
+    """Checks the values Drake's loader cannot: ranges, names, postures; then the task's own."""
+    from hoap_drake.scenarios.tasks import task_module
+
     if not s.simulation_duration > 0 or not math.isfinite(s.simulation_duration):
         raise ConfigError(f"{where}: simulation_duration must be a positive number of seconds, "
                           f"got {s.simulation_duration}")
@@ -297,89 +179,61 @@ def validate_scenario(s: Scenario, where: str) -> None:
         except RuntimeError as e:
             raise ConfigError(f"{where}: directives[{k}].add_model.file: "
                               f"{' '.join(str(e).split()).removeprefix('error: ')}") from e
-    names = [d.add_model.name for d in s.directives if d.add_model is not None]
-    if s.ground_model and s.ground_model not in names:
-        raise ConfigError(f"{where}: ground_model {s.ground_model!r} is not added by a "
-                          f"directive (the directives add {names}); name the floor's model, or "
-                          "'' to count every contact")
-    if s.robot.model_instance not in names:
-        raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
-                          f"(robot.model_instance); the directives add {names}")
-    if sum(x is not None for x in (s.walk, s.standup, s.door)) > 1:
-        raise ConfigError(f"{where}: a scenario is one of a walk, a stand-up or a door task; "
-                          "give only one of the sections walk, standup, door")
-    if s.door is not None:
-        _validate_door(s.door, names, where)
-    if s.standup is not None:
-        u = s.standup
-        if u.trajectory not in ("recording", "imitation", "innovation"):
-            raise ConfigError(f"{where}: standup.trajectory {u.trajectory!r} must be "
-                              "'recording', 'imitation' or 'innovation'")
-        if u.learning_model not in ("table_3_1", "simulated", "robust"):
-            raise ConfigError(f"{where}: standup.learning_model {u.learning_model!r} must be "
-                              "'table_3_1', 'simulated' or 'robust'")
-        if not (math.isfinite(u.zmp_margin) and 0.0 <= u.zmp_margin < 0.054):
-            raise ConfigError(f"{where}: standup.zmp_margin {u.zmp_margin} m must lie in "
-                              "[0, 0.054) m (half of HOAP-3's 108 mm sole)")
-        if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
-            raise ConfigError(f"{where}: standup.start_hold and end_hold must be >= 0 s and "
-                              "cutoff_hz > 0")
-        from hoap_drake.scenarios.stand_up import standup_duration  # imports this module
+    module = task_module(s.task)
+    if module.USES_ROBOT:
+        names = model_names(s)
+        if s.ground_model and s.ground_model not in names:
+            raise ConfigError(f"{where}: ground_model {s.ground_model!r} is not added by a "
+                              f"directive (the directives add {names}); name the floor's model, "
+                              "or '' to count every contact")
+        if s.robot.model_instance not in names:
+            raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
+                              f"(robot.model_instance); the directives add {names}")
+    module.validate(s, f"{where}: task")
 
+
+def model_names(s: Scenario) -> list[str]:
+    """The model instances the scenario's directives add, in order."""
+    return [d.add_model.name for d in s.directives if d.add_model is not None]
+
+
+def apply_overrides(scenario: Scenario, overrides: typing.Sequence[str],
+                    where: str = "--set") -> Scenario:
+    """The scenario with ``path.to.field=value`` overrides applied, each value read as YAML and
+    type-checked by `yaml_load_typed` as in a file (``task.`` paths go into the scenario's task
+    variant); ConfigError naming the override. Validate the result with `validate_scenario`."""
+    out = scenario
+    for text in overrides:
+        key, sep, value = text.partition("=")
+        path = key.strip().split(".")
+        if not sep or not all(path):
+            raise ConfigError(f"{where} {text!r}: expected FIELD=VALUE, e.g. "
+                              "task.gait.step_length=0.05 or random_seed=3")
         try:
-            needed = standup_duration(s)
-        except HoapDrakeError as e:
-            raise ConfigError(f"{where}: standup: {e}") from e
-        if s.simulation_duration < needed - 1e-9:
-            raise ConfigError(f"{where}: simulation_duration {s.simulation_duration} s is shorter "
-                              f"than the stand-up with its holds ({needed:.2f} s)")
-    if s.walk is not None:
-        _validate_walk(s.walk, where)
-        from hoap_drake.scenarios.walk import walk_plan  # the walk module imports this one
-
+            parsed = yaml.safe_load(value) if value.strip() else ""
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{where} {text!r}: the value is not YAML: "
+                              f"{' '.join(str(e).split())}") from e
+        node = parsed
+        for name in reversed(path[1:]):
+            node = {name: node}
+        if path[0] == "task":
+            tag = type(out.task).__name__
+            body = yaml.safe_dump(node if len(path) > 1 else parsed, default_flow_style=True)
+            data = f"task: !{tag} {body}"
+        else:
+            data = yaml.safe_dump({path[0]: node}, default_flow_style=True)
         try:
-            plan = walk_plan(s)
-        except HoapDrakeError as e:
-            raise ConfigError(f"{where}: walk: {e}") from e
-        if s.simulation_duration < plan.duration:
-            raise ConfigError(
-                f"{where}: simulation_duration {s.simulation_duration} s is shorter than the "
-                f"walk's plan ({plan.duration:.2f} s for {plan.n_steps} steps); give at least that")
-    base = posture(s.robot.initial_posture)
-    last = -math.inf
-    for k, frame in enumerate(s.motion):
-        field = f"motion[{k}]"
-        if not frame.time > last:
-            raise ConfigError(f"{where}: {field}.time {frame.time} must be later than the "
-                              "previous keyframe's")
-        if frame.time < 0:
-            raise ConfigError(f"{where}: {field}.time must be >= 0 s")
-        last = frame.time
-        for name in frame.offsets:
-            if name not in JOINT_NAMES:
-                raise ConfigError(f"{where}: {field}.offsets names unknown joint {name!r}")
-        try:
-            complete_posture({n: base[n] + frame.offsets.get(n, 0.0) for n in base},
-                             where=f"{where}: {field}")
-        except HoapDrakeError as e:
-            raise ConfigError(str(e)) from e
+            out = yaml_load_typed(schema=Scenario, data=data, defaults=out,
+                                  allow_yaml_with_no_schema=False)
+        except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+            raise ConfigError(f"{where} {text!r}: {' '.join(str(e).split())}") from e
+    return out
 
 
-def _validate_walk(w: WalkConfig, where: str) -> None:
-    try:
-        w.gait.validate()
-    except HoapDrakeError as e:
-        raise ConfigError(f"{where}: walk.gait: {e}") from e
-    w.planner.validate(f"{where}: walk.planner")
-    if w.first_swing not in ("R", "L"):
-        raise ConfigError(f"{where}: walk.first_swing must be 'R' or 'L', got {w.first_swing!r}")
-    if not w.path and w.n_steps < 1:
-        raise ConfigError(f"{where}: walk.n_steps must be >= 1 for a straight walk")
-    for k, point in enumerate(w.path):
-        if len(point) != 2 or not all(math.isfinite(c) for c in point):
-            raise ConfigError(f"{where}: walk.path[{k}] must be [x, y] in m, got {point}")
-    if w.path and len(w.path) < 2:
-        raise ConfigError(f"{where}: walk.path needs at least two waypoints")
+def dump_scenario(scenario: Scenario) -> str:
+    """The scenario as typed YAML text (loads back to an equal scenario)."""
+    return yaml_dump_typed(scenario)
 
 
 def set_robot_model_file(scenario: Scenario, url: str) -> None:

@@ -1,38 +1,19 @@
-"""The door scenario (thesis 4.3, fig. 4.10): HOAP-3 walks to a hinged door, grasps the knob,
+"""The door task (thesis 4.3, fig. 4.10): HOAP-3 walks to a hinged door, grasps the knob,
 walks backwards pulling it open with the arm passive, and releases it, in the contact simulation.
 
-The plan is a `DoorPlan` learned from demonstrations (`hoap-drake door learn`; or learned at
-build time): its approach and pull-back COM via points become two footstep plans
-(`plan_along_path`, the second walked backwards) chained into one `FootstepSequence`, which the
-walking stack of the walk scenario carries out (`ZmpPreviewPlanner` -> `WalkingController`);
-the walking stands still (the ZMP between the feet) while the hand reaches the knob and while
-it lets go. `DoorArmController` drives the grasping arm (see `door_control`).
-
-Grasp: a ball constraint (Drake's SAP `AddBallConstraint`) between the hand's grasp point and
-the knob's centre, added off and switched on at the end of the reach, if the hand is within
-`door.grasp_tolerance` of the knob (else the run fails: "missed the knob"); switched off at the
-start of the release. The hand does not collide (only the soles and the pelvis patch of HOAP-3
-do), so the constraint stands for the fingers' grip; it transmits force, not torque, which is
-what a hand closed round a knob with a passive wrist does.
-
-The behaviour selector (`BehaviourSelector`, learned from the same demonstrations and scaled to
-the robot) runs online on the task state xi of `DoorTaskState`; the executed behaviour comes
-from the timeline. Both are logged.
-
-Metrics (besides the walk's and the posture's): ``door_angle_max_deg``,
-``door_angle_final_deg``, ``door_pass_angle_deg`` (the least angle that leaves a clear width of
-the robot's width plus `pass_margin`), ``door_passable``, ``grasped``, ``grasp_time_s``,
-``grasp_distance_m``, ``release_time_s``, ``hand_knob_max_distance_m`` (while grasped),
-``behaviour_sequence`` (the online selector's behaviours in order, runs shorter than
-`MIN_RUN_S` left out), ``behaviour_sequence_raw`` (every run), ``selector_agreement`` (the
-fraction of logged samples where the online behaviour is the executed one), per-behaviour
-``selector_agreement_by_behaviour``, ``imitation_reward_mean`` and ``innovation_reward_mean``
-(per behaviour: the mean and each episode's, as the learning scored the plans),
-``executed_reward_mean`` (per behaviour, the same reward of the simulated motion, when the plan
-was learned at build time), ``plan_source``, ``fell``.
+The prepare step learns the `DoorPlan` from demonstrations (cached; or reads `door learn`
+output): its approach and pull-back COM via points become one `FootstepSequence` walked by the
+walking stack (`AddWalkingStack`), standing still while the hand reaches and lets go;
+`DoorArmController` drives the arm (`door_control`). The grasp is a SAP ball constraint between
+the hand's grasp point and the knob, switched on at the end of the reach when the hand is within
+``grasp_tolerance`` (else "missed the knob") and off at the release (`DoorGrasp`). The
+`BehaviourSelector` runs online on the task state xi of `DoorTaskState`.
+Metrics (`door_metrics`, besides the walk's): door angles against the pass angle, grasp times
+and distances, the online behaviour sequence and its agreement with the executed one, reward
+means per behaviour and episode (eq. 4.10), the executed motion's rewards, ``fell``.
+Derivations and findings: docs/chapter4.md#the-door-in-contact
 """
 
-from __future__ import annotations
 
 import dataclasses
 import json
@@ -44,65 +25,210 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from pydrake.systems.framework import Diagram, DiagramBuilder  # noqa: E402
 
-from hoap_drake.errors import ConfigError, DataError  # noqa: E402
+from hoap_drake.errors import ConfigError, DataError, HoapDrakeError  # noqa: E402
 from hoap_drake.io import save_figure_atomic  # noqa: E402
-from hoap_drake.learning.door_plan import BEHAVIOURS, DoorPlan, load_door_plan  # noqa: E402
-from hoap_drake.learning.selector import AddBehaviourSelector  # noqa: E402
+from hoap_drake.learning.door.config import DoorLearnConfig  # noqa: E402
+from hoap_drake.learning.door.plan import BEHAVIOURS, DoorPlan, load_door_plan  # noqa: E402
+from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix  # noqa: E402
 from hoap_drake.mimic.arm import GRASP_POINT_H, hand_link_name  # noqa: E402
-from hoap_drake.robot.hoap3 import actuated_joints, posture, posture_vector  # noqa: E402
-from hoap_drake.scenarios.config import Scenario  # noqa: E402
+from hoap_drake.robot.hoap3 import posture, posture_vector  # noqa: E402
 from hoap_drake.scenarios.door_control import (  # noqa: E402
     AddDoorArmController,
     AddDoorTaskState,
     DoorTimeline,
 )
-from hoap_drake.scenarios.posture import (  # noqa: E402
-    AddScenarioPlant,
-    FinishScenarioDiagram,
-    ScenarioHandles,
-)
-from hoap_drake.scenarios.walk import WalkHandles, standing_com_height  # noqa: E402
-from hoap_drake.walking.controller import AddWalkingController  # noqa: E402
+from hoap_drake.scenarios.prepare import hash_files  # noqa: E402
+from hoap_drake.scenarios.station import Station, TaskHandles  # noqa: E402
+from hoap_drake.scenarios.walk import initial_joint_angles  # noqa: E402
+from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots  # noqa: E402
 from hoap_drake.walking.footsteps import (  # noqa: E402
     FootstepSequence,
+    GaitConfig,
     plan_through_poses,
-    support_halfplanes,
-    zmp_reference,
 )
-from hoap_drake.walking.planner import AddZmpPreviewPlanner  # noqa: E402
+from hoap_drake.walking.planner import PlannerConfig  # noqa: E402
+from hoap_drake.walking.stack import AddWalkingStack, WalkingStack  # noqa: E402
 
+NAME = "door"
+USES_ROBOT = True
+STANDALONE = False
 #: Online-selector runs shorter than this are left out of ``behaviour_sequence``, s.
 MIN_RUN_S = 0.25
 #: The door panel's width (models/door.sdf), m, for the top-view plot.
 PANEL_WIDTH = 0.44
 
 
-def door_pass_angle(scenario: Scenario) -> float:
-    """The least door angle (rad) that lets HOAP-3 pass, with the simulation's
-    `door.pass_margin` (`hoap_drake.learning.door_robot.pass_angle` on the model's width
-    and the door's panel)."""
-    from hoap_drake.learning.door_robot import pass_angle, robot_body, robot_door
+@dataclasses.dataclass
+class DoorTask:
+    """Opening a door (thesis ch. 4): the learned plan and how the robot carries it out.
 
-    d = scenario.door
-    return pass_angle(robot_body(d.learning), robot_door(), d.pass_margin)
+    Attributes:
+      plan: a DoorPlan file (``plan_imitation.json`` / ``plan_innovation.json`` of `hoap-drake
+        door learn`); empty: learn the plans in the prepare step (see `learning`).
+      plan_source: which learned plan to execute: ``imitation`` or ``innovation``.
+      demos_dir: the demonstrations to learn from; empty: the synthetic set of the learning's
+        seed.
+      door_model: the door's model instance (its frame is the task frame D; weld it at the
+        world's origin).
+      gait: the walking gait of the approach; the pull-back walks it backwards.
+      planner: the COM planner (as in a walk).
+      reach_settle: seconds between the end of the hand's reach and the start of the pull-back.
+      pull_initial_hold: seconds holding the knob, arm passive, before the first backward step.
+      release_settle: seconds standing at the end of the pull-back with the arm holding its
+        angles again, before the hand lets go (see `DoorTimeline`).
+      final_hold: seconds standing after the release.
+      grasp_tolerance: the grasp switches on only if the grasp point is this close to the
+        knob's centre at the end of the reach, m; otherwise the run fails ("missed the knob").
+      reach_gain: the arm's task-space gain, 1/s.
+      pull_arm: the arm during the pull-back: ``passive`` (the thesis: motors off) or
+        ``compensated`` (its weight carried by feed-forward torques); see
+        `door_control.PULL_ARM_MODES`.
+      pass_margin: the clearance the robot needs on top of its width to pass the door, m (the
+        simulation's criterion; the learning's own margin is ``learning.pass_margin``).
+      learning: the door learning's settings (`hoap-drake door learn --config` reads them too).
+    """
+
+    plan: str = ""
+    plan_source: str = "innovation"
+    demos_dir: str = ""
+    door_model: str = "door"
+    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
+    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
+    reach_settle: float = 0.5
+    pull_initial_hold: float = 0.5
+    release_settle: float = 0.5
+    final_hold: float = 1.0
+    grasp_tolerance: float = 0.015
+    reach_gain: float = 10.0
+    pull_arm: str = "passive"
+    pass_margin: float = 0.02
+    learning: DoorLearnConfig = dataclasses.field(default_factory=DoorLearnConfig)
 
 
 @dataclasses.dataclass
-class DoorHandles:
-    """The door task's plan, timeline and systems, for the metrics."""
+class DoorPrepared:
+    """The plan to execute, every plan known by source, the robot-scaled SelectorMatrix, and
+    the learning's DoorTask model (rewards) when learned here, else None."""
 
     plan: DoorPlan
-    plans: dict  # source -> DoorPlan (both learned plans when known)
-    timeline: DoorTimeline
-    sequence: FootstepSequence
-    grasp: object  # DoorGrasp
-    door_model: object
-    hinge: object
-    arm: object
-    pass_angle: float
-    task: object = None  # the learning's DoorTask (rewards), when learned at build time
+    plans: dict
+    selector: SelectorMatrix
+    task: object
+
+
+@dataclasses.dataclass
+class DoorHandles(TaskHandles):
+    """The door task's plan, timeline and systems, for the metrics."""
+
+    stack: WalkingStack | None = None
+    plan: DoorPlan | None = None
+    plans: dict = dataclasses.field(default_factory=dict)
+    timeline: DoorTimeline | None = None
+    sequence: FootstepSequence | None = None
+    grasp: "DoorGrasp | None" = None
+    door_model: object = None
+    hinge: object = None
+    arm: object = None
+    pass_angle: float = 0.0
+    task: object = None  # the learning's DoorTask (rewards), when learned in the prepare step
+
+
+def validate(scenario, where: str) -> None:
+    d = scenario.task
+    names = [m.add_model.name for m in scenario.directives if m.add_model is not None]
+    if d.plan_source not in ("imitation", "innovation"):
+        raise ConfigError(f"{where}.plan_source {d.plan_source!r} must be 'imitation' or "
+                          "'innovation'")
+    if d.pull_arm not in ("passive", "compensated"):
+        raise ConfigError(f"{where}.pull_arm {d.pull_arm!r} must be 'passive' or 'compensated'")
+    if d.door_model not in names:
+        raise ConfigError(f"{where}.door_model {d.door_model!r} is not added by a directive "
+                          f"(the directives add {names})")
+    for field in ("reach_settle", "pull_initial_hold", "release_settle", "final_hold"):
+        if not getattr(d, field) > 0:
+            raise ConfigError(f"{where}.{field} must be a positive number of seconds, got "
+                              f"{getattr(d, field)}")
+    for field in ("grasp_tolerance", "reach_gain", "pass_margin"):
+        if not getattr(d, field) > 0:
+            raise ConfigError(f"{where}.{field} must be positive, got {getattr(d, field)}")
+    if d.plan and not Path(d.plan).expanduser().is_file():
+        raise ConfigError(f"{where}.plan {d.plan!r} is not a file; give a DoorPlan from "
+                          "`hoap-drake door learn --out DIR` (DIR/plan_innovation.json) or '' to "
+                          "learn it in the prepare step")
+    try:
+        d.gait.validate()
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}.gait: {e}") from e
+    d.planner.validate(f"{where}.planner")
+    try:
+        d.learning.validate()
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}.learning: {e}") from e
+
+
+def describe(scenario) -> str:
+    return scenario.description or "HOAP-3 opens a door"
+
+
+def needs(scenario) -> str | None:
+    return None
+
+
+def door_pass_angle(scenario) -> float:
+    """The least door angle (rad) that lets HOAP-3 pass, with the simulation's
+    `pass_margin` (`hoap_drake.learning.door.robot.pass_angle` on the model's width and the
+    door's panel)."""
+    from hoap_drake.learning.door.robot import pass_angle, robot_body, robot_door
+
+    d = scenario.task
+    return pass_angle(robot_body(d.learning), robot_door(), d.pass_margin)
+
+
+def prepare(scenario, context) -> DoorPrepared:
+    """The plans from `plan` (with its sibling file of the other source, if present, and the
+    ``selector.json`` beside it, which `hoap-drake door learn` writes at the robot's scale) or
+    learned (cached by the demonstrations' contents and the learning's settings)."""
+    d = scenario.task
+    if d.plan:
+        path = Path(d.plan).expanduser()
+        plan = load_door_plan(path)
+        plans = {plan.source: plan}
+        for source in ("imitation", "innovation"):
+            sibling = path.with_name(f"plan_{source}.json")
+            if source not in plans and sibling.is_file():
+                plans[source] = load_door_plan(sibling)
+        selector_file = path.with_name("selector.json")
+        if not selector_file.is_file():
+            raise ConfigError(f"door plan {path}: no selector.json beside it; the behaviour "
+                              "selector runs online, so give a `hoap-drake door learn` output "
+                              "folder's plan")
+        try:
+            selector = SelectorMatrix.from_dict(json.loads(selector_file.read_text()))
+        except (json.JSONDecodeError, KeyError, TypeError) as e:
+            raise ConfigError(f"{selector_file}: not a selector file ({e})") from e
+        return DoorPrepared(plan, plans, selector, None)
+    from pydrake.common.yaml import yaml_dump_typed
+
+    demos = Path(d.demos_dir).expanduser() if d.demos_dir else None
+    inputs = {"demos": hash_files(demos), "learning": yaml_dump_typed(d.learning)}
+
+    def learn():
+        from hoap_drake.learning.door.learn import learn_door
+
+        result = learn_door(demos, d.learning, quiet=True)
+        return {"imitation": result.imitation, "innovation": result.innovation,
+                "selector": result.selector, "task": result.task}
+
+    learned = context.cached("door_learning", inputs, learn)
+    plans = {"imitation": learned["imitation"], "innovation": learned["innovation"]}
+    return DoorPrepared(plans[d.plan_source], plans, learned["selector"], learned["task"])
+
+
+def before_finalize(scenario, prepared: DoorPrepared):
+    """The hand-knob ball constraint (returns its id into `Station.added`)."""
+    return lambda plant: AddGraspConstraint(plant, scenario.robot.model_instance,
+                                            scenario.task.door_model, prepared.plan.hand)
 
 
 class DoorGrasp:
@@ -158,41 +284,6 @@ def AddGraspConstraint(plant, robot_model: str, door_model: str, hand: str = "R"
     link = plant.GetBodyByName(hand_link_name(hand), robot)
     p_PK = knob.GetFixedPoseInBodyFrame().translation()
     return plant.AddBallConstraint(link, GRASP_POINT_H, knob.body(), p_PK)
-
-
-def door_plans(scenario: Scenario) -> tuple[DoorPlan, dict, object, object]:
-    """(the plan to execute, every plan known by source, the robot-scaled SelectorMatrix, the
-    learning's DoorTask to score the executed motion with, or None for a plan from a file):
-    from `door.plan` (with its sibling file of the other source, if present, and the
-    ``selector.json`` beside it, which `hoap-drake door learn` writes at the robot's scale) or
-    learned at build time."""
-    from hoap_drake.learning.selector import SelectorMatrix
-
-    d = scenario.door
-    if d.plan:
-        path = Path(d.plan).expanduser()
-        plan = load_door_plan(path)
-        plans = {plan.source: plan}
-        for source in ("imitation", "innovation"):
-            sibling = path.with_name(f"plan_{source}.json")
-            if source not in plans and sibling.is_file():
-                plans[source] = load_door_plan(sibling)
-        selector_file = path.with_name("selector.json")
-        if not selector_file.is_file():
-            raise ConfigError(f"door.plan {path}: no selector.json beside it; the behaviour "
-                              "selector runs online, so give a `hoap-drake door learn` output "
-                              "folder's plan")
-        try:
-            selector = SelectorMatrix.from_dict(json.loads(selector_file.read_text()))
-        except (json.JSONDecodeError, KeyError, TypeError) as e:
-            raise ConfigError(f"{selector_file}: not a selector file ({e})") from e
-        return plan, plans, selector, None
-    from hoap_drake.learning.door_learning import learn_door
-
-    demos = Path(d.demos_dir).expanduser() if d.demos_dir else None
-    result = learn_door(demos, d.learning, quiet=True)
-    plans = {"imitation": result.imitation, "innovation": result.innovation}
-    return plans[d.plan_source], plans, result.selector, result.task
 
 
 def _first_swing(poses: np.ndarray) -> str:
@@ -260,46 +351,32 @@ def door_walks(plan: DoorPlan, d) -> tuple[FootstepSequence, DoorTimeline]:
     return seq, timeline
 
 
-def BuildDoorDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, ScenarioHandles]:
-    """Builds the door diagram of the module docstring.
+def build(station: Station, scenario, prepared: DoorPrepared) -> DoorHandles:
+    """The walking stack, the arm controller, the task state and the online selector.
 
-    Logs, besides `AddRobotLoggers` and the walk's signals: ``xi`` (the task state),
-    ``behaviour_executed``, ``behaviour_selected``, ``behaviour_probabilities``,
-    ``hand_position``, ``hand_target``, ``door_state`` (hinge angle, rad, and rate).
+    Logs, besides the walk's signals: ``xi`` (the task state), ``behaviour_executed``,
+    ``behaviour_selected``, ``behaviour_probabilities``, ``hand_position``, ``hand_target``,
+    ``door_state`` (hinge angle, rad, and rate).
     """
-    d = scenario.door
-    plan, plans, selector_matrix, task = door_plans(scenario)
+    d = scenario.task
+    plan = prepared.plan
     sequence, timeline = door_walks(plan, d)
     if scenario.simulation_duration < timeline.end - 1e-9:
         raise ConfigError(f"simulation_duration {scenario.simulation_duration} s is shorter than "
                           f"the door task ({timeline.end:.2f} s with its holds); give at least "
                           "that")
-    constraint = {}
-
-    def add_grasp_constraint(plant):
-        constraint["id"] = AddGraspConstraint(plant, scenario.robot.model_instance,
-                                              d.door_model, plan.hand)
-
-    builder = DiagramBuilder()
-    plant, scene_graph, model = AddScenarioPlant(builder, scenario,
-                                                 before_finalize=add_grasp_constraint)
+    builder, plant, model = station.builder, station.plant, station.model
     door_model = plant.GetModelInstanceByName(d.door_model)
     knob_frame = plant.GetFrameByName("knob", door_model)
     hinge = plant.GetJointByName("hinge", door_model)
-    ctx0 = plant.CreateDefaultContext()
-    knob_W = knob_frame.CalcPoseInWorld(ctx0).translation()
+    knob_W = knob_frame.CalcPoseInWorld(plant.CreateDefaultContext()).translation()
 
     cfg = d.planner
-    zc = cfg.zc if cfg.zc > 0 else standing_com_height(plant, model)
-    t_ref, zmp_ref = zmp_reference(sequence, cfg.T)
-    support = support_halfplanes(sequence, cfg.T) if cfg.method == "mpc" else None
-    planner = AddZmpPreviewPlanner(builder, zmp_ref, support, zc, cfg)
-    walking = AddWalkingController(builder, sequence, cfg.T, zc, upper_body_input=True)
+    stack = AddWalkingStack(builder, plant, model, sequence, cfg, upper_body_input=True)
+    planner, walking = stack.planner, stack.controller
     upper = posture_vector(plant, model, posture("standing"))
     arm = AddDoorArmController(builder, plan, timeline, knob_W, upper, T=cfg.T, gain=d.reach_gain,
                                pull_arm=d.pull_arm)
-    builder.Connect(planner.GetOutputPort("com_state"), walking.GetInputPort("com_state"))
-    builder.Connect(planner.GetOutputPort("com_jerk"), walking.GetInputPort("com_jerk"))
     builder.Connect(arm.GetOutputPort("upper_body_positions"),
                     walking.GetInputPort("upper_body_positions"))
     builder.Connect(plant.get_state_output_port(model), arm.GetInputPort("robot_state"))
@@ -311,7 +388,7 @@ def BuildDoorDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Scenari
     builder.Connect(arm.GetOutputPort("feedforward_torque"), plant.get_actuation_input_port(model))
     task_state = AddDoorTaskState(builder, plan.hand)
     builder.Connect(plant.get_state_output_port(model), task_state.GetInputPort("robot_state"))
-    extra = {
+    ports = {
         "desired_state": arm.GetOutputPort("desired_state"),
         "feedforward_torque": arm.GetOutputPort("feedforward_torque"),
         "positions_desired": walking.GetOutputPort("positions_desired"),
@@ -324,28 +401,37 @@ def BuildDoorDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Scenari
         "hand_target": arm.GetOutputPort("hand_target"),
         "door_state": plant.get_state_output_port(door_model),
     }
-    selector = AddBehaviourSelector(builder, selector_matrix)
+    selector = AddBehaviourSelector(builder, prepared.selector)
     builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
-    extra["behaviour_selected"] = selector.GetOutputPort("behaviour")
-    extra["behaviour_probabilities"] = selector.GetOutputPort("probabilities")
-    diagram, loggers = FinishScenarioDiagram(builder, scenario, plant, scene_graph, model, extra,
-                                             meshcat, "door")
+    ports["behaviour_selected"] = selector.GetOutputPort("behaviour")
+    ports["behaviour_probabilities"] = selector.GetOutputPort("probabilities")
 
-    grasp = DoorGrasp(plant, constraint["id"],
+    grasp = DoorGrasp(plant, station.added,
                       plant.GetBodyByName(hand_link_name(plan.hand), model).body_frame(),
                       knob_frame, timeline, d.grasp_tolerance)
-    joints = actuated_joints(plant, model)
-    q0 = walking.initial_positions
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, model, q0)
-    walk = WalkHandles(sequence, zc, cfg.T, cfg, t_ref, zmp_ref, planner, walking)
-    door = DoorHandles(plan, plans, timeline, sequence, grasp, door_model, hinge, arm,
-                       door_pass_angle(scenario), task)
-    handles = ScenarioHandles(
-        plant, scene_graph, model, np.array([j.get_angle(context) for j in joints]),
-        [j.name() for j in joints], None, loggers, initial_positions=q0, walk=walk, door=door,
-        initialize=grasp.initialize, monitors=[grasp])
-    return diagram, handles
+    q0 = stack.initial_positions
+    return DoorHandles(initial_joint_angles(station, q0), ports, initial_positions=q0,
+                       initialize=grasp.initialize, monitors=[grasp], stack=stack, plan=plan,
+                       plans=prepared.plans, timeline=timeline, sequence=sequence, grasp=grasp,
+                       door_model=door_model, hinge=hinge, arm=arm,
+                       pass_angle=door_pass_angle(scenario), task=prepared.task)
+
+
+def metrics(handles, logs: dict) -> dict:
+    out = walk_metrics(handles, handles.task.stack, logs)
+    out.update(door_metrics(handles, logs))
+    fall = handles.monitor.failure
+    out["fell"] = fall is not None and fall.startswith("fell")
+    return out
+
+
+def failure(handles, metrics: dict) -> str | None:
+    return door_failure(metrics)
+
+
+def plots(handles, logs: dict, plots_dir) -> list:
+    return walk_plots(handles, handles.task.stack, logs, plots_dir) + door_plots(handles, logs,
+                                                                                 plots_dir)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -376,7 +462,7 @@ def behaviour_sequence(labels, t, min_run: float = MIN_RUN_S) -> list[str]:
 
 def door_metrics(handles, logs: dict) -> dict:
     """The door metrics of the module docstring."""
-    door = handles.door
+    door = handles.task
     t = logs["t"]
     alpha = logs["door_state"][:, 0]
     executed = np.rint(logs["behaviour_executed"][:, 0]).astype(int)
@@ -441,7 +527,7 @@ def _means(plan: DoorPlan | None):
 
 def _knob_positions(handles, logs) -> np.ndarray:
     """The knob's centre in World for each logged door angle."""
-    plant, door = handles.plant, handles.door
+    plant, door = handles.plant, handles.task
     context = plant.CreateDefaultContext()
     knob = plant.GetFrameByName("knob", door.door_model)
     out = np.empty((len(logs["t"]), 3))
@@ -464,7 +550,7 @@ def door_failure(metrics: dict) -> str | None:
 def door_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
     """door_angle.png (angle and behaviours over time), door_top_view.png (COM path, hand, the
     panel at a few angles), door_selector.png (the online selector's probabilities)."""
-    door = handles.door
+    door = handles.task
     t = logs["t"]
     alpha = np.degrees(logs["door_state"][:, 0])
     tl = door.timeline

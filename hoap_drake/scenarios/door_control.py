@@ -29,10 +29,9 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from hoap_drake.errors import DataError
-from hoap_drake.learning.door_plan import BEHAVIOURS, DoorPlan
+from hoap_drake.learning.door.plan import BEHAVIOURS, DoorPlan
 from hoap_drake.mimic.arm import ArmDifferentialIK
-
-NQ, NV, NJ = 35, 34, 28
+from hoap_drake.robot.hoap3 import NJ, NQ, NV
 #: Time constant of the first-order filter on the arm angles the walking controller's IK sees,
 #: s: at the switches to and from the passive arm the commanded angles jump to the measured ones
 #: (by the PD's sag), and unfiltered the IK's central differences turn that jump into a spike of

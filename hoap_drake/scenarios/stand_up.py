@@ -1,151 +1,223 @@
-"""Standing up from a chair (thesis ch. 3, section 6 of the stand-up issue), in contact.
+"""The stand-up task (thesis ch. 3): HOAP-3 rises from a chair in contact, tracking a 3-link motion.
 
-HOAP-3 sits on `models/standup_chair.sdf` in the `seated` posture (the start of the real stand-up
-recording) and tracks a 3-link sagittal trajectory, mapped to both legs' hip, knee and ankle
-pitch and the waist by `sagittal_posture` (arms hanging), under the in-plant PD. The seat and
-the floor are real contacts: the pelvis' underside rests on the seat until the motion lifts it.
-
-The trajectory sources (`StandupConfig.trajectory`):
-- ``recording``: the real HOAP-3's own hand-planned stand-up (../shared/data/hoap3-standup),
-  smoothed by `smooth_derivatives`;
-- ``imitation`` / ``innovation``: the robot's stand-up learned from the human reward template
-  (thesis algorithms 2, 3; `hoap_drake.learning.standup.standup_trajectories`), read from a
-  `hoap-drake standup learn` output (`standup.learned_dir`) or learned at build time from the
-  synthetic demonstrations of the scenario's seed (about 20 s), on the robot's 3-link model
-  `standup.learning_model`: ``table_3_1`` (fitted to the real HOAP-3), ``simulated`` (the
-  thesis' identification (3.4.1) applied to this simulated HOAP-3: it replays the real stand-up
-  on the chair, and the 3-link model is fitted by DE to its sagittal angles and floor CoP after
-  seat-off, `identify_simulated_hoap3`) or ``robust`` (the identified model's reward, imitated
-  and improved as in algorithms 2 and 3, with the constraints of eq. 3.15 / 3.17 on the ZMP,
-  torques and joints holding on the identified model and on table 3.1's at once:
-  `hoap_drake.learning.problems.RobotStandup.constraint_models`). `standup.zmp_margin` keeps
-  the learning's ZMP constraint that far inside the sole.
-
-Measured with seed 0 (both shipped learned scenarios use ``robust``; the other models are one
-edit of `learning_model` away): ``table_3_1`` stands HOAP-3 up along the imitation but the
-innovation tips it backwards (2.59 s, CoP at the heel); ``simulated`` stands it up along the
-innovation but the imitation tips it forwards (2.29 s, CoP at the toe); ``robust`` stands it up
-along both, and does so for DE seeds 0, 1 and 2 on seed 0's demonstrations (``simulated``
-with ``zmp_margin: 0.01`` fails the imitation for DE seed 1; ``table_3_1`` with that margin
-fails both for seed 0).
-
-Metrics (besides the posture metrics; `standup_metrics`):
-- ``stood_up``: at the end the trunk frame is within 10 mm of the `standing`-like height of the
-  final posture, upright within 10 degrees, the seat carries nothing and the floor carries the
-  weight within 5 %;
-- ``seat_off_time_s``: when the seat's force last drops below 1 % of m g;
-- ``final_torso_height_m``, ``final_torso_tilt_deg``;
-- ``cop_margin_min_after_seat_off_m``: the CoP's margin in the support polygon from seat-off on;
-- ``model_zmp_vs_cop_mae_m``: after seat-off, the 3-link model's ZMP of the commanded trajectory
-  (thesis eq. 2.55, the 3-link model it was learned on) against the simulated CoP (x, from the ankles), and
-  ``recorded_zmp_vs_cop_mae_m``: the real robot's measured ZMP against the simulated CoP (the
-  thesis' fig. 3.13 compares model and robot);
-- ``learning_model``: with ``learning_model: simulated`` or ``robust``, the identified lengths
-  and masses and the ZMP error of the fit, beside table 3.1's on the same data, and the
-  setup's name (``setup``) and ZMP margin (``zmp_margin_m``);
-- ``reward_mean_commanded``: the mean reward (eq. 3.26, the robot's reward spec of the learning)
-  of the commanded 3-link motion over the motion, and ``reward_mean_simulated``: the same reward
-  of the simulated HOAP-3, from its measured CoP and the 3-link torques of its own sagittal
-  angles (shank, thigh, trunk, measured in the simulation).
+HOAP-3 sits on `models/standup_chair.sdf` in the `seated` posture and tracks a 3-link sagittal
+trajectory mapped to both legs' hip, knee and ankle pitch and the waist (`sagittal_posture`)
+under the in-plant PD; the seat and the floor are real contacts. The trajectory
+(`StandUpTask.trajectory`) is the real HOAP-3's recorded stand-up, or the imitation / innovation
+learned from the human reward template (algorithms 2, 3) on the 3-link model
+``learning_model``. The prepare step (cached) identifies the simulated robot's 3-link model by
+replaying the recording (thesis 3.4.1; `identify_simulated_hoap3`) and learns the trajectories.
+Metrics (`standup_metrics`): ``stood_up``, seat-off time, final torso height and tilt, CoP
+margin after seat-off, the model's and the real robot's ZMP against the simulated CoP (fig.
+3.13), the learning model, the reward (eq. 3.26) of the commanded and the simulated motion.
+Derivations and findings: docs/chapter3.md#the-stand-up-in-contact
 """
 
-from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from hoap_drake.errors import SimulationError
-from hoap_drake.robot.hoap3 import TRUNK_BODY, actuated_joints, posture, sagittal_posture
-from hoap_drake.learning.rewards import reward_profile
-from hoap_drake.robot.recording import load_hoap3_standup, smooth_derivatives
+from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError
+from hoap_drake.learning.standup.rewards import reward_profile
+from hoap_drake.robot.hoap3 import TRUNK_BODY, posture, sagittal_posture
+from hoap_drake.robot.recording import load_hoap3_standup, shared_standup_dir, smooth_derivatives
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_zmp
-from hoap_drake.scenarios.config import Scenario
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass, trunk_heights
-from hoap_drake.scenarios.posture import (
-    AddScenarioPlant,
-    FinishScenarioDiagram,
-    ScenarioHandles,
-)
+from hoap_drake.scenarios.prepare import hash_files
+from hoap_drake.scenarios.station import Station, TaskHandles
+
+NAME = "stand_up"
+USES_ROBOT = True
+STANDALONE = False
+TRAJECTORIES = ("recording", "imitation", "innovation")
+LEARNING_MODELS = ("table_3_1", "simulated", "robust")
 
 
 @dataclasses.dataclass
-class StandupHandles:
-    """The stand-up's commanded 3-link trajectory, for the metrics."""
+class StandUpTask:
+    """Standing up from a chair: which 3-link trajectory HOAP-3 tracks.
 
-    t: np.ndarray  # (K,) s, in simulation time
+    Attributes:
+      trajectory: ``recording`` (the real HOAP-3's own stand-up, ../shared/data/hoap3-standup),
+        ``imitation`` or ``innovation`` (learned from the human reward template, thesis ch. 3).
+      recording_dir: the recording's folder; empty: the shared one
+        (`hoap_drake.robot.recording.shared_standup_dir`).
+      learned_dir: a `hoap-drake standup learn` output for imitation / innovation; empty: learn
+        them in the prepare step from the synthetic demonstrations of the scenario's seed.
+      learning_model: the 3-link model learned on: ``table_3_1`` (fitted to the real HOAP-3),
+        ``simulated`` (identified on this simulated HOAP-3, `identify_simulated_hoap3`) or
+        ``robust`` (the identified model's reward, with the ZMP, torque and joint constraints
+        holding on it and on table 3.1's model at once).
+      zmp_margin: metres the learning's ZMP constraint keeps inside both edges of the sole.
+      start_hold: seconds seated before the motion starts.
+      end_hold: seconds standing after it ends.
+      cutoff_hz: the smoothing of the recorded angles (`smooth_derivatives`).
+    """
+
+    trajectory: str = "recording"
+    recording_dir: str = ""
+    learned_dir: str = ""
+    learning_model: str = "table_3_1"
+    zmp_margin: float = 0.0
+    start_hold: float = 1.0
+    end_hold: float = 3.0
+    cutoff_hz: float = 5.0
+
+
+@dataclasses.dataclass
+class StandUpPrepared:
+    """The commanded 3-link trajectory, t from 0 at the motion's start, and its model."""
+
+    t: np.ndarray  # (K,) s
     q: np.ndarray  # (K, 3) absolute link angles, rad
     qd: np.ndarray
     qdd: np.ndarray
     recorded_zmp: np.ndarray | None  # (K,) m from the ankle, the real robot's, when recorded
-    params: object = HOAP3_TRIPLE_PENDULUM  # the 3-link model the motion was learned on
-    identification: object = None  # the IdentificationResult, with learning_model: simulated / robust
-    setup: str = "table_3_1"  # StandupConfig.learning_model
-    zmp_margin: float = 0.0  # StandupConfig.zmp_margin, m
+    params: object  # the 3-link model the motion was learned on
+    identification: object  # the IdentificationResult, with learning_model simulated / robust
 
 
-def standup_trajectory(scenario: Scenario) -> tuple:
-    """(t, q, qd, qdd, recorded_zmp or None, 3-link params) of the configured source, t from 0
-    (motion start)."""
-    config, seed = scenario.standup, scenario.random_seed
-    if config.trajectory == "recording":
-        rec = load_hoap3_standup(config.recording_dir or None)
-        q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=config.cutoff_hz)
-        return rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured, HOAP3_TRIPLE_PENDULUM
-    from hoap_drake.learning.standup import standup_trajectories
+@dataclasses.dataclass
+class StandUpHandles(TaskHandles):
+    """The stand-up's commanded 3-link trajectory (in simulation time), for the metrics."""
 
-    params = (identify_simulated_hoap3(scenario).params
-              if config.learning_model in ("simulated", "robust") else HOAP3_TRIPLE_PENDULUM)
-    constraint_params = (HOAP3_TRIPLE_PENDULUM,) if config.learning_model == "robust" else ()
-    t, q = standup_trajectories(config.learned_dir or None, seed=seed,
-                                params=None if params is HOAP3_TRIPLE_PENDULUM else params,
-                                constraint_params=constraint_params,
-                                zmp_margin=config.zmp_margin)[config.trajectory]
+    t: np.ndarray | None = None
+    q: np.ndarray | None = None
+    qd: np.ndarray | None = None
+    qdd: np.ndarray | None = None
+    recorded_zmp: np.ndarray | None = None
+    params: object = HOAP3_TRIPLE_PENDULUM
+    identification: object = None
+    setup: str = "table_3_1"  # StandUpTask.learning_model
+    zmp_margin: float = 0.0  # StandUpTask.zmp_margin, m
+
+
+def validate(scenario, where: str) -> None:
+    u = scenario.task
+    if u.trajectory not in TRAJECTORIES:
+        raise ConfigError(f"{where}.trajectory {u.trajectory!r} must be one of "
+                          f"{', '.join(TRAJECTORIES)}")
+    if u.learning_model not in LEARNING_MODELS:
+        raise ConfigError(f"{where}.learning_model {u.learning_model!r} must be one of "
+                          f"{', '.join(LEARNING_MODELS)}")
+    if not (math.isfinite(u.zmp_margin) and 0.0 <= u.zmp_margin < 0.054):
+        raise ConfigError(f"{where}.zmp_margin {u.zmp_margin} m must lie in [0, 0.054) m (half "
+                          "of HOAP-3's 108 mm sole)")
+    if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
+        raise ConfigError(f"{where}.start_hold and end_hold must be >= 0 s and cutoff_hz > 0")
+    try:
+        needed = standup_duration(scenario)
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}: {e}") from e
+    if scenario.simulation_duration < needed - 1e-9:
+        raise ConfigError(f"{where}: simulation_duration {scenario.simulation_duration} s is "
+                          f"shorter than the stand-up with its holds ({needed:.2f} s)")
+
+
+def describe(scenario) -> str:
+    return scenario.description or f"HOAP-3 stands up from a chair ({scenario.task.trajectory})"
+
+
+def needs(scenario) -> str | None:
+    """The real stand-up recording, which the replay and the identification read."""
+    u = scenario.task
+    if u.trajectory == "recording" or u.learning_model in ("simulated", "robust"):
+        folder = u.recording_dir or shared_standup_dir()
+        try:
+            load_hoap3_standup(folder)
+        except HoapDrakeError as e:
+            return f"needs the HOAP-3 stand-up recording: {e}"
+    return None
+
+
+def standup_duration(scenario) -> float:
+    """The motion's end plus the holds, s (without learning anything)."""
+    cfg = scenario.task
+    if cfg.trajectory == "recording":
+        rec = load_hoap3_standup(cfg.recording_dir or None)
+        motion = rec.t[-1] - rec.t[0]
+    else:
+        from hoap_drake.learning.standup.simulation import StandupTiming
+
+        motion = StandupTiming().t_end
+    return cfg.start_hold + motion + cfg.end_hold
+
+
+def prepare(scenario, context) -> StandUpPrepared:
+    """The identification (when the learning model needs it) and the trajectory."""
+    cfg = scenario.task
+    if cfg.trajectory == "recording":
+        rec = load_hoap3_standup(cfg.recording_dir or None)
+        q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=cfg.cutoff_hz)
+        return StandUpPrepared(rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured,
+                               HOAP3_TRIPLE_PENDULUM, None)
+    identification = (identify_simulated_hoap3(scenario, context)
+                      if cfg.learning_model in ("simulated", "robust") else None)
+    params = HOAP3_TRIPLE_PENDULUM if identification is None else identification.params
+    constraint_params = (HOAP3_TRIPLE_PENDULUM,) if cfg.learning_model == "robust" else ()
+    inputs = {"learned_dir": hash_files(cfg.learned_dir or None), "seed": scenario.random_seed,
+              "params": repr(params), "constraint_params": repr(constraint_params),
+              "zmp_margin": cfg.zmp_margin}
+
+    def learn():
+        from hoap_drake.learning.standup.standup import standup_trajectories
+
+        return standup_trajectories(cfg.learned_dir or None, seed=scenario.random_seed,
+                                    params=None if params is HOAP3_TRIPLE_PENDULUM else params,
+                                    constraint_params=constraint_params,
+                                    zmp_margin=cfg.zmp_margin)
+
+    t, q = context.cached("standup_learning", inputs, learn)[cfg.trajectory]
     qd = np.gradient(q, t, axis=0)
-    return t, q, qd, np.gradient(qd, t, axis=0), None, params
+    return StandUpPrepared(t, q, qd, np.gradient(qd, t, axis=0), None, params, identification)
 
 
-_IDENTIFIED: dict = {}
-
-
-def identify_simulated_hoap3(scenario: Scenario):
+def identify_simulated_hoap3(scenario, context):
     """The 3-link model of the simulated HOAP-3 (thesis 3.4.1 applied to the simulation).
 
     Replays the real recorded stand-up on the scenario's chair and robot (the ``recording``
-    source), and fits (l, m) by `hoap_drake.learning.identification.identify_chain` to the
-    simulated sagittal angles (shank, thigh, trunk, measured) and floor CoP (from the ankles)
-    between seat-off + 0.1 s and the end of the motion. Cached per process and seed.
+    source), and fits (l, m) by `identify_chain` to the simulated sagittal angles (shank,
+    thigh, trunk, measured) and floor CoP (from the ankles) between seat-off + 0.1 s and the
+    end of the motion. Cached on disk by the replayed scenario, the recording and the seed.
     """
-    import copy
+    from pydrake.common.yaml import yaml_dump_typed
 
-    from hoap_drake.learning.identification import identify_chain
-    from hoap_drake.scenarios.metrics import collect_logs
-    from hoap_drake.scenarios.runner import simulate  # the runner imports this module
-
-    key = (scenario.random_seed, scenario.standup.recording_dir)
-    if key in _IDENTIFIED:
-        return _IDENTIFIED[key]
     replay = copy.deepcopy(scenario)
-    replay.standup.trajectory = "recording"
+    replay.task.trajectory = "recording"
+    replay.task.learned_dir = ""
+    replay.description = ""
+    replay.record = False
     replay.simulation_duration = standup_duration(replay)
-    handles, simulator, monitor, _ = simulate(replay)
-    if monitor.failure:
-        raise SimulationError(f"identify_simulated_hoap3: the replay of the recording failed: "
-                              f"{monitor.failure}")
-    logs = collect_logs(handles, simulator.get_context())
-    t = logs["t"]
-    mg = robot_mass(handles) * GRAVITY
-    seated = np.flatnonzero(logs["other_normal_force"][:, 0] > 0.01 * mg)
-    t_off = t[seated[-1]] if seated.size else 0.0
-    window = (t >= t_off + 0.1) & (t <= handles.standup.t[-1])
-    q = _sagittal_angles(handles, logs["state"][window])
-    cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
-    _IDENTIFIED[key] = identify_chain(t[window], q, cop_x, seed=scenario.random_seed)
-    return _IDENTIFIED[key]
+    folder = replay.task.recording_dir or shared_standup_dir()
+    inputs = {"replay": yaml_dump_typed(replay), "recording": hash_files(folder),
+              "seed": scenario.random_seed}
+
+    def identify():
+        from hoap_drake.learning.standup.identification import identify_chain
+
+        handles, logs, failure = context.simulate(replay)
+        if failure:
+            raise SimulationError(f"identify_simulated_hoap3: the replay of the recording "
+                                  f"failed: {failure}")
+        t = logs["t"]
+        mg = robot_mass(handles) * GRAVITY
+        seated = np.flatnonzero(logs["other_normal_force"][:, 0] > 0.01 * mg)
+        t_off = t[seated[-1]] if seated.size else 0.0
+        window = (t >= t_off + 0.1) & (t <= handles.task.t[-1])
+        q = _sagittal_angles(handles, logs["state"][window])
+        cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
+        return identify_chain(t[window], q, cop_x, seed=scenario.random_seed)
+
+    return context.cached("standup_identification", inputs, identify)
+
+
+def before_finalize(scenario, prepared):
+    return None
 
 
 def joint_trajectory(names: list[str], t: np.ndarray, q3: np.ndarray, hold: float,
@@ -165,48 +237,45 @@ def joint_trajectory(names: list[str], t: np.ndarray, q3: np.ndarray, hold: floa
     return PiecewisePolynomial.FirstOrderHold(tt, np.hstack([Q, V]).T)
 
 
-def BuildStandupDiagram(scenario: Scenario, meshcat=None):
-    """HOAP-3 on the chair tracking the stand-up under in-plant PD (module docstring)."""
-    cfg = scenario.standup
-    builder = DiagramBuilder()
-    plant, scene_graph, model = AddScenarioPlant(builder, scenario)
-    joints = actuated_joints(plant, model)
-    names = [j.name() for j in joints]
-    t, q, qd, qdd, zmp, params = standup_trajectory(scenario)
-    traj = joint_trajectory(names, t, q, cfg.start_hold, cfg.end_hold)
+def build(station: Station, scenario, prepared: StandUpPrepared) -> StandUpHandles:
+    """The trajectory source on the plant's desired-state input; logs ``desired_state``."""
+    cfg = scenario.task
+    builder, plant, model = station.builder, station.plant, station.model
+    names = station.joint_names
+    p = prepared
+    traj = joint_trajectory(names, p.t, p.q, cfg.start_hold, cfg.end_hold)
     source = builder.AddSystem(TrajectorySource(traj))
     source.set_name("hoap3.standup_source")
     builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(model))
-    diagram, loggers = FinishScenarioDiagram(builder, scenario, plant, scene_graph, model,
-                                             {"desired_state": source.get_output_port()},
-                                             meshcat, "stand_up")
     seated = posture("seated")
-    handles = ScenarioHandles(plant, scene_graph, model, np.array([seated[n] for n in names]),
-                              names, traj, loggers)
-    identification = (identify_simulated_hoap3(scenario)
-                      if cfg.trajectory != "recording"
-                      and cfg.learning_model in ("simulated", "robust") else None)
-    handles.standup = StandupHandles(cfg.start_hold + t, q, qd, qdd, zmp, params, identification,
-                                     cfg.learning_model, cfg.zmp_margin)
-    return diagram, handles
+    return StandUpHandles(np.array([seated[n] for n in names]),
+                          {"desired_state": source.get_output_port()}, desired_state_traj=traj,
+                          t=cfg.start_hold + p.t, q=p.q, qd=p.qd, qdd=p.qdd,
+                          recorded_zmp=p.recorded_zmp, params=p.params,
+                          identification=p.identification, setup=cfg.learning_model,
+                          zmp_margin=cfg.zmp_margin)
 
 
-def standup_duration(scenario: Scenario) -> float:
-    """The motion's end plus the holds, s (without learning anything)."""
-    cfg = scenario.standup
-    if cfg.trajectory == "recording":
-        rec = load_hoap3_standup(cfg.recording_dir or None)
-        motion = rec.t[-1] - rec.t[0]
-    else:
-        from hoap_drake.learning.simulation import StandupTiming
+def metrics(handles, logs: dict) -> dict:
+    return standup_metrics(handles, logs)
 
-        motion = StandupTiming().t_end
-    return cfg.start_hold + motion + cfg.end_hold
+
+def failure(handles, metrics: dict) -> str | None:
+    if metrics["stood_up"]:
+        return None
+    return (f"did not stand up: torso at {metrics['final_torso_height_m']:.3f} m (posture: "
+            f"{metrics['final_posture_torso_height_m']:.3f} m), tilted "
+            f"{metrics['final_torso_tilt_deg']:.1f} deg, seat-off at "
+            f"{metrics['seat_off_time_s']} s")
+
+
+def plots(handles, logs: dict, plots_dir) -> list:
+    return standup_plots(handles, logs, plots_dir)
 
 
 def standup_metrics(handles, logs: dict) -> dict:
     """The stand-up metrics of the module docstring."""
-    s = handles.standup
+    s = handles.task
     t = logs["t"]
     mg = robot_mass(handles) * GRAVITY
     seat = logs["other_normal_force"][:, 0]
@@ -256,16 +325,16 @@ def standup_metrics(handles, logs: dict) -> dict:
     out["learning_model"] = None if ident is None else {
         "lengths_m": list(ident.params.lengths), "masses_kg": list(ident.params.masses),
         "zmp_mae_m": ident.zmp_mae_m, "table_3_1_zmp_mae_m": ident.thesis_zmp_mae_m,
-        "setup": handles.standup.setup, "zmp_margin_m": handles.standup.zmp_margin}
+        "setup": s.setup, "zmp_margin_m": s.zmp_margin}
     return out
 
 
 def _reward_means(handles, logs) -> dict:
     """The learning's reward (eq. 3.26) of the commanded and of the simulated motion."""
-    from hoap_drake.learning.problems import RobotStandup
+    from hoap_drake.learning.standup.problems import RobotStandup
     from hoap_drake.robot.reduced import triple_pendulum_inverse_dynamics
 
-    s = handles.standup
+    s = handles.task
     spec = RobotStandup().reward_spec()
     model_zmp = triple_pendulum_zmp(s.params, s.q, s.qd, s.qdd)
     tau = triple_pendulum_inverse_dynamics(s.params, s.q, s.qd, s.qdd)
@@ -333,7 +402,7 @@ def standup_plots(handles, logs: dict, plots_dir) -> list:
 
     from hoap_drake.io import save_figure_atomic
 
-    s = handles.standup
+    s = handles.task
     t = logs["t"]
     mg = robot_mass(handles) * GRAVITY
     loaded = logs["normal_force"][:, 0] > 0.05 * mg

@@ -1,64 +1,103 @@
-"""Walk scenarios (thesis 2.3.4): HOAP-3 walks a footstep plan in the contact simulation.
+"""The walk task (thesis 2.3.4): HOAP-3 walks a footstep plan in the contact simulation.
 
-The diagram: the footstep plan (straight, or along a COM path) gives the ZMP reference and the
-support polygons; `ZmpPreviewPlanner` turns them into the COM (preview control or linear MPC);
-`WalkingController` solves the whole-body IK and the support inverse dynamics and feeds the
-plant's in-plant PD (`desired_state`) and its actuation (the feed-forward torques). Contact,
-CoP and logging are those of every scenario.
+Footsteps (straight, or along a COM path) -> `AddWalkingStack` (ZMP reference, preview control
+or linear MPC, whole-body IK and support inverse dynamics) -> the plant's in-plant PD
+(``desired_state``) and its actuation (the feed-forward torques, or zero). Metrics and plots:
+`hoap_drake.scenarios.walk_metrics`.
 """
 
-from __future__ import annotations
 
 import dataclasses
 
 import numpy as np
-from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from hoap_drake.robot.hoap3 import actuated_joints, posture, standing_base_pose
-from hoap_drake.scenarios.config import Scenario
-from hoap_drake.scenarios.posture import (
-    AddScenarioPlant,
-    FinishScenarioDiagram,
-    ScenarioHandles,
-)
-from hoap_drake.walking.controller import AddWalkingController
-from hoap_drake.walking.footsteps import (
-    FootstepPlan,
-    plan_along_path,
-    straight_plan,
-    support_halfplanes,
-    zmp_reference,
-)
-from hoap_drake.walking.planner import AddZmpPreviewPlanner
+from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
+from hoap_drake.walking.footsteps import FootstepPlan, GaitConfig, plan_along_path, straight_plan
+from hoap_drake.walking.planner import PlannerConfig
+from hoap_drake.walking.stack import AddWalkingStack, WalkingStack
+
+NAME = "walk"
+USES_ROBOT = True
+STANDALONE = False
 
 
 @dataclasses.dataclass
-class WalkHandles:
-    """The walk's plan and systems, for the runner and the metrics."""
+class WalkTask:
+    """A walk: footsteps from a straight line or a COM path, the COM planner, the controller.
 
-    plan: FootstepPlan
-    zc: float
-    T: float
-    config: object  # the PlannerConfig
-    t_ref: np.ndarray
-    zmp_ref: np.ndarray
-    planner: object
-    controller: object
+    Attributes:
+      gait: step length, width, time, double-support fraction, swing height, holds.
+      n_steps: steps of a straight walk (used when `path` is empty).
+      path: COM path waypoints [[x, y], ...] in m, starting at the robot's initial position;
+        empty for a straight walk along the initial heading.
+      first_swing: the foot that steps first on a straight walk, ``R`` or ``L``.
+      planner: the COM planner (`hoap_drake.walking.planner.PlannerConfig`).
+      feedforward: feed the inverse-dynamics torques to the actuators (else PD alone).
+    """
+
+    gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
+    n_steps: int = 12
+    path: list[list[float]] = dataclasses.field(default_factory=list)
+    first_swing: str = "R"
+    planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
+    feedforward: bool = True
 
 
-def standing_com_height(plant, model) -> float:
-    """The COM height of the `standing` posture on the floor, m (0.299 m for HOAP-3)."""
-    context = plant.CreateDefaultContext()
-    angles = posture("standing")
-    X_WB = standing_base_pose(plant, context, model, angles)
-    plant.SetFreeBodyPose(context, plant.GetBodyByName("WAIST_LINK", model), X_WB)
-    return float(plant.CalcCenterOfMassPositionInWorld(context, [model])[2])
+@dataclasses.dataclass
+class WalkHandles(TaskHandles):
+    """The walk's stack (plan, planner, controller), for the metrics."""
+
+    stack: WalkingStack | None = None
 
 
-def walk_plan(scenario: Scenario) -> FootstepPlan:
+def validate(scenario, where: str) -> None:
+    w = scenario.task
+    try:
+        w.gait.validate()
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}.gait: {e}") from e
+    w.planner.validate(f"{where}.planner")
+    if w.first_swing not in ("R", "L"):
+        raise ConfigError(f"{where}.first_swing must be 'R' or 'L', got {w.first_swing!r}")
+    if not w.path and w.n_steps < 1:
+        raise ConfigError(f"{where}.n_steps must be >= 1 for a straight walk")
+    for k, point in enumerate(w.path):
+        if len(point) != 2 or not all(np.isfinite(c) for c in point):
+            raise ConfigError(f"{where}.path[{k}] must be [x, y] in m, got {point}")
+    if w.path and len(w.path) < 2:
+        raise ConfigError(f"{where}.path needs at least two waypoints")
+    try:
+        plan = walk_plan(scenario)
+    except HoapDrakeError as e:
+        raise ConfigError(f"{where}: {e}") from e
+    if scenario.simulation_duration < plan.duration:
+        raise ConfigError(
+            f"{where}: simulation_duration {scenario.simulation_duration} s is shorter than the "
+            f"walk's plan ({plan.duration:.2f} s for {plan.n_steps} steps); give at least that")
+
+
+def describe(scenario) -> str:
+    return scenario.description or f"HOAP-3 walks {walk_plan(scenario).n_steps} steps"
+
+
+def needs(scenario) -> str | None:
+    return None
+
+
+def prepare(scenario, context):
+    return None
+
+
+def before_finalize(scenario, prepared):
+    return None
+
+
+def walk_plan(scenario) -> FootstepPlan:
     """The footstep plan of the scenario's walk, from the robot's initial pose."""
-    w = scenario.walk
+    w = scenario.task
     x0, y0 = scenario.robot.initial_xy
     yaw0 = scenario.robot.initial_yaw
     if not w.path:
@@ -66,25 +105,14 @@ def walk_plan(scenario: Scenario) -> FootstepPlan:
     return plan_along_path(np.array(w.path, dtype=float), w.gait, start_yaw=yaw0)
 
 
-def BuildWalkDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, ScenarioHandles]:
-    """Builds the walk diagram of the module docstring.
-
-    Logs, besides `AddRobotLoggers`: ``desired_state``, ``feedforward_torque``,
+def build(station: Station, scenario, prepared) -> WalkHandles:
+    """The walking stack on the plant. Logs ``desired_state``, ``feedforward_torque``,
     ``positions_desired`` (the controller's), ``com_state``, ``zmp_reference``, ``zmp_planned``
-    (the planner's, describing the next sample; see `ZmpPreviewPlanner`).
-    """
-    w = scenario.walk
-    builder = DiagramBuilder()
-    plant, scene_graph, model = AddScenarioPlant(builder, scenario)
-    plan = walk_plan(scenario)
-    cfg = w.planner
-    zc = cfg.zc if cfg.zc > 0 else standing_com_height(plant, model)
-    t_ref, zmp_ref = zmp_reference(plan, cfg.T)
-    support = support_halfplanes(plan, cfg.T) if cfg.method == "mpc" else None
-    planner = AddZmpPreviewPlanner(builder, zmp_ref, support, zc, cfg)
-    controller = AddWalkingController(builder, plan, cfg.T, zc)
-    builder.Connect(planner.GetOutputPort("com_state"), controller.GetInputPort("com_state"))
-    builder.Connect(planner.GetOutputPort("com_jerk"), controller.GetInputPort("com_jerk"))
+    (the planner's, describing the next sample; see `ZmpPreviewPlanner`)."""
+    w = scenario.task
+    builder, plant, model = station.builder, station.plant, station.model
+    stack = AddWalkingStack(builder, plant, model, walk_plan(scenario), w.planner)
+    controller, planner = stack.controller, stack.planner
     builder.Connect(controller.GetOutputPort("desired_state"),
                     plant.get_desired_state_input_port(model))
     if w.feedforward:
@@ -94,20 +122,34 @@ def BuildWalkDiagram(scenario: Scenario, meshcat=None) -> tuple[Diagram, Scenari
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(plant.num_actuated_dofs(model))))
         zero.set_name("hoap3.no_feedforward")
         builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(model))
-    diagram, loggers = FinishScenarioDiagram(builder, scenario, plant, scene_graph, model, {
+    ports = {
         "desired_state": controller.GetOutputPort("desired_state"),
         "feedforward_torque": controller.GetOutputPort("feedforward_torque"),
         "positions_desired": controller.GetOutputPort("positions_desired"),
         "com_state": planner.GetOutputPort("com_state"),
         "zmp_reference": planner.GetOutputPort("zmp_reference"),
         "zmp_planned": planner.GetOutputPort("zmp_planned"),
-    }, meshcat, "walk")
-    joints = actuated_joints(plant, model)
-    q0 = controller.initial_positions
+    }
+    return WalkHandles(initial_joint_angles(station, stack.initial_positions), ports,
+                       initial_positions=stack.initial_positions, stack=stack)
+
+
+def initial_joint_angles(station: Station, q0: np.ndarray) -> np.ndarray:
+    """The actuated joint angles (actuator order) of the robot's positions `q0`."""
+    plant = station.plant
     context = plant.CreateDefaultContext()
-    plant.SetPositions(context, model, q0)
-    handles = ScenarioHandles(
-        plant, scene_graph, model, np.array([j.get_angle(context) for j in joints]),
-        [j.name() for j in joints], None, loggers, initial_positions=q0,
-        walk=WalkHandles(plan, zc, cfg.T, cfg, t_ref, zmp_ref, planner, controller))
-    return diagram, handles
+    plant.SetPositions(context, station.model, q0)
+    return np.array([plant.GetJointByName(n, station.model).get_angle(context)
+                     for n in station.joint_names])
+
+
+def metrics(handles, logs: dict) -> dict:
+    return walk_metrics(handles, handles.task.stack, logs)
+
+
+def failure(handles, metrics: dict) -> str | None:
+    return walk_failure(metrics)
+
+
+def plots(handles, logs: dict, plots_dir) -> list:
+    return walk_plots(handles, handles.task.stack, logs, plots_dir)

@@ -87,9 +87,9 @@ def planner_comparison(t_ref, zmp_ref, zc: float, config) -> dict:
     }
 
 
-def walk_metrics(handles, logs: dict) -> dict:
+def walk_metrics(handles, stack, logs: dict) -> dict:
     """The walk metrics of the module docstring."""
-    w = handles.walk
+    w = stack
     plan = w.plan
     t = logs["t"]
     soles, base_yaw, com = _kinematics(handles, logs)
@@ -148,7 +148,7 @@ def walk_metrics(handles, logs: dict) -> dict:
         "distance_ratio": distance / planned_distance if planned_distance > 0 else None,
         "fraction_cop_inside": inside,
         "heading_drift_rad": drift,
-        "com_height_m": handles.walk.zc,
+        "com_height_m": stack.zc,
         "com_tracking_max_error_m": float(np.max(com_err)),
         "zmp_model_max_error_m": float(np.max(zmp_err)),
         "feedforward_peak_torque_ratio": ff,
@@ -174,10 +174,10 @@ def walk_failure(metrics: dict) -> str | None:
     return None
 
 
-def walk_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
+def walk_plots(handles, stack, logs: dict, plots_dir: Path) -> list[Path]:
     """Fig. 2.10 (COM and ZMP against the support limits), a top view, leg torques (fig. 2.13,
     2.14)."""
-    w = handles.walk
+    w = stack
     plan = w.plan
     plots_dir = Path(plots_dir)
     paths = []

@@ -16,12 +16,11 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
-from hoap_drake.robot.hoap3 import actuated_joints, posture
+from hoap_drake.robot.hoap3 import NJ, NQ, NV, actuated_joints, posture
 from hoap_drake.walking.feedforward import SupportInverseDynamics
 from hoap_drake.walking.footsteps import FootstepPlan, foot_trajectories, zmp_reference
 from hoap_drake.walking.ik import WholeBodyIK, sole_pose
 
-NQ, NV, NJ = 35, 34, 28
 
 
 def right_foot_share(in_contact_r: bool, in_contact_l: bool, zmp_xy, p_r, p_l) -> float:

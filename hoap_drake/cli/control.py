@@ -91,12 +91,17 @@ def _cmd_approx(args) -> int:
 def _cmd_seeds(args) -> int:
     from hoap_drake.control import experiment
     from hoap_drake.io import write_json_atomic
-    from hoap_drake.scenarios.config import resolve_scenario
+    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+    from hoap_drake.scenarios.fractional import FractionalTask
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds {args.seeds}: give at least one seed")
     _, path = resolve_scenario(args.scenario)
-    config = experiment.load(path)
+    scenario = load_scenario(path)
+    if not isinstance(scenario.task, FractionalTask):
+        raise ConfigError(f"{path}: fractional-seeds needs a scenario with task: "
+                          f"!FractionalTask, not !{type(scenario.task).__name__}")
+    config = scenario.task
     seeds = list(range(args.first, args.first + args.seeds))
     study = experiment.seed_study(config, seeds, quiet=args.quiet)
     for kind, s in study["summary"].items():

@@ -1,32 +1,14 @@
-"""The ``perception`` scenario kind: the room camera's frames through the front end, and the COM
-path from beside the chair to the door (thesis 6.2, 6.3.1, fig. 6.5 and 6.7).
+"""The perception task: the room camera's frames through the front end, and the COM path from
+beside the chair to the door (thesis 6.2, 6.3.1, fig. 6.5 and 6.7). A standalone task: the room
+and camera without HOAP-3's station.
 
-A file starts with ``kind: perception``; its schema is `PerceptionScenario` (Drake's
-`ModelDirective`s for the room, `CameraConfig` for the camera, `MultibodyPlantConfig` and
-`VisualizationConfig`, plus our sections). `run` renders ``simulation_duration`` worth of frames
-at the camera's rate (t = 0 included), runs the front end on each, compares every frame with the
-ground truth (the listed obstacle models' geometry), plans the COM path on the last frame's
-environment and writes, each atomically:
-
-- ``environment.xml`` / ``environment.json`` (the environment file) and
-  ``perceived_obstacles.sdf`` (the perceived boxes as a Drake-loadable model);
-- ``summary.json`` with ``metrics``: ``obstacles_found`` / ``obstacles_true`` (true obstacles
-  taller than ``targets.min_obstacle_height`` matched in every frame), ``floor_normal_error_deg``,
-  ``floor_offset_error_m``, ``box_center_error_max_m``, ``box_size_error_max_m``, ``phantoms``
-  (worst over frames), ``floor_fraction``, ``path_length_m``, ``path_clearance_min_m`` (to the
-  perceived boxes and walls), ``path_clearance_true_min_m`` (to the true boxes),
-  ``path_curvature_max`` (1/m, of the rounded corners), ``path_sharp_corners`` (where the
-  walker turns in place), ``walk_steps`` (the footstep planner's plan of the path), ``frame_ms``
-  (median front-end time per frame) with ``frame_ms_stages``, ``plan_ms``, ``rrt_ms``, per
-  obstacle errors; ``success`` when every target of ``targets`` is met and the robot's disc
-  keeps clear of the true obstacles;
-- ``plots/segmentation.png`` (depth image, floor and obstacle points apart: fig. 6.7),
-  ``plots/top_view.png`` (room, true and perceived boxes, inflated free-space border, RRT trees
-  and COM path: fig. 6.5 without the steps), ``plots/depth_noise.png`` (the measured depth
-  error against the model), ``plots/frame_times.png``;
-- ``logs.npz`` (frame times and stage timings, the last frame's clean and noisy depth, voxel
-  cloud, labels, the RRT, shortcut and final (``com_path``) paths);
-- ``recording.html``: Meshcat with the room, the labelled cloud, the boxes and the path.
+`run` renders ``simulation_duration`` worth of frames at the camera's rate (t = 0 included),
+runs the front end on each, compares every frame with the ground truth (the listed obstacle
+models' geometry), plans the COM path on the last frame's environment and writes the
+environment (XML, JSON, SDF of the perceived boxes), ``summary.json`` (obstacles found, floor and
+box errors, phantoms, path length and clearances to the perceived and the true boxes, timings),
+``plots/`` (segmentation: fig. 6.7; top view: fig. 6.5), ``logs.npz`` and the recording.
+Metric definitions: docs/chapter6.md#the-perception-scenario
 
 This module must not use ``from __future__ import annotations`` (Drake's yaml loader reads the
 dataclasses' annotations).
@@ -58,8 +40,11 @@ from hoap_drake.perception.frontend import AddPerceptionFrontEnd
 from hoap_drake.perception.ground_truth import compare_boxes, floor_errors, true_obstacles
 from hoap_drake.perception.pipeline import PipelineConfig
 from hoap_drake.planning.com_path import HOAP3_FOOTPRINT_RADIUS, PathConfig
+from hoap_drake.scenarios.station import AddPlantFromDirectives, make_meshcat
 
-KIND = "perception"
+NAME = "perception"
+USES_ROBOT = False
+STANDALONE = True
 
 
 @dataclasses.dataclass
@@ -96,16 +81,19 @@ class AccuracyTargets:
 
 
 @dataclasses.dataclass
-class PerceptionScenario:
-    """A perception run; see the module docstring and ``sims/perception.yaml``."""
+class PerceptionTask:
+    """The room camera and the front end, the COM path query, the accuracy targets.
 
-    kind: str = KIND
-    description: str = ""
-    random_seed: int = 0
-    simulation_duration: float = 0.2
-    plant_config: MultibodyPlantConfig = dataclasses.field(
-        default_factory=lambda: MultibodyPlantConfig(time_step=0.001))
-    directives: typing.List[ModelDirective] = dataclasses.field(default_factory=list)
+    Attributes:
+      camera: Drake's `CameraConfig` of the room camera (depth needed).
+      noise: the depth noise model (`DepthNoiseConfig`).
+      pipeline: the front end's settings (`PipelineConfig`).
+      obstacles: the models (added by directives) that the run scores its boxes against.
+      floor_height: the floor's true height, m.
+      planner: the COM path query.
+      targets: what counts as success.
+    """
+
     camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
     noise: DepthNoiseConfig = dataclasses.field(default_factory=DepthNoiseConfig)
     pipeline: PipelineConfig = dataclasses.field(default_factory=PipelineConfig)
@@ -113,27 +101,11 @@ class PerceptionScenario:
     floor_height: float = 0.0
     planner: PlannerSettings = dataclasses.field(default_factory=PlannerSettings)
     targets: AccuracyTargets = dataclasses.field(default_factory=AccuracyTargets)
-    visualization: VisualizationConfig = dataclasses.field(
-        default_factory=lambda: VisualizationConfig(publish_period=0.05, publish_contacts=False))
-    record: bool = True
 
 
-def load(path) -> PerceptionScenario:
-    """The scenario file as a `PerceptionScenario`; ConfigError naming the file, line and field."""
-    from hoap_drake.scenarios.config import load_typed_file
-
-    scenario = load_typed_file(path, PerceptionScenario)
-    validate(scenario, str(path))
-    return scenario
-
-
-def validate(s: PerceptionScenario, where: str) -> None:
+def validate(scenario, where: str) -> None:
     """Checks what the loader cannot: ranges, names, the camera."""
-    if s.kind != KIND:
-        raise ConfigError(f"{where}: kind must be {KIND!r} for this loader, got {s.kind!r}")
-    if not (s.simulation_duration >= 0 and math.isfinite(s.simulation_duration)):
-        raise ConfigError(f"{where}: simulation_duration must be >= 0 s (0: one frame), got "
-                          f"{s.simulation_duration}")
+    s = scenario.task
     if not s.camera.depth:
         raise ConfigError(f"{where}: camera.depth must be true: the front end needs depth")
     if not s.camera.fps > 0:
@@ -149,16 +121,25 @@ def validate(s: PerceptionScenario, where: str) -> None:
         raise ConfigError(f"{where}: planner.robot_radius must be > 0 and planner.margin >= 0")
     if s.planner.max_iterations < 1:
         raise ConfigError(f"{where}: planner.max_iterations must be >= 1")
-    names = [d.add_model.name for d in s.directives if d.add_model is not None]
+    names = [d.add_model.name for d in scenario.directives if d.add_model is not None]
     for name in s.obstacles:
         if name not in names:
             raise ConfigError(f"{where}: obstacles names {name!r}, which no directive adds (the "
                               f"directives add {names})")
 
 
-def describe(config: PerceptionScenario) -> str:
-    return config.description or (f"perception: {len(config.obstacles)} obstacles, camera "
-                                  f"{config.camera.width} x {config.camera.height}")
+def describe(scenario) -> str:
+    t = scenario.task
+    return scenario.description or (f"perception: {len(t.obstacles)} obstacles, camera "
+                                    f"{t.camera.width} x {t.camera.height}")
+
+
+def needs(scenario) -> str | None:
+    return None
+
+
+def prepare(scenario, context):
+    return None
 
 
 # ----------------------------------------------------------------------------- the diagram
@@ -175,24 +156,22 @@ class PerceptionHandles:
     simulator: object = None
 
 
-def BuildPerceptionDiagram(s: PerceptionScenario, meshcat=None) -> PerceptionHandles:
+def BuildPerceptionDiagram(s: object, meshcat=None) -> PerceptionHandles:
     """The room's plant, the camera and its noise, the front end and (with a Meshcat) the
     visualization."""
     from pydrake.systems.lcm import ApplyLcmBusConfig
     from pydrake.visualization import ApplyVisualizationConfig
 
-    from hoap_drake.scenarios.posture import AddPlantFromDirectives
-
     builder = DiagramBuilder()
-    plant, scene_graph = AddPlantFromDirectives(builder, s.plant_config, s.directives)
+    plant, scene_graph, _ = AddPlantFromDirectives(builder, s.plant_config, s.directives)
     # One null LCM bus per name (no traffic: runs are headless), shared by camera and Meshcat.
-    buses = ApplyLcmBusConfig({name: None for name in {s.camera.lcm_bus,
+    buses = ApplyLcmBusConfig({name: None for name in {s.task.camera.lcm_bus,
                                                         s.visualization.lcm_bus}}, builder)
-    sensor, noise = AddRoomCamera(builder, s.camera, s.noise, s.random_seed, plant, scene_graph,
+    sensor, noise = AddRoomCamera(builder, s.task.camera, s.task.noise, s.random_seed, plant, scene_graph,
                                   lcm_buses=buses)
-    X_BD = s.camera.X_BD.GetDeterministicValue()
-    front = AddPerceptionFrontEnd(builder, sensor, noise.get_output_port(), s.pipeline,
-                                  camera_info(s.camera), 1.0 / s.camera.fps, X_BD)
+    X_BD = s.task.camera.X_BD.GetDeterministicValue()
+    front = AddPerceptionFrontEnd(builder, sensor, noise.get_output_port(), s.task.pipeline,
+                                  camera_info(s.task.camera), 1.0 / s.task.camera.fps, X_BD)
     if meshcat is not None:
         ApplyVisualizationConfig(s.visualization, builder, lcm_buses=buses, plant=plant,
                                  scene_graph=scene_graph, meshcat=meshcat)
@@ -201,7 +180,7 @@ def BuildPerceptionDiagram(s: PerceptionScenario, meshcat=None) -> PerceptionHan
     return PerceptionHandles(plant, scene_graph, sensor, noise, front, diagram)
 
 
-def build_diagram(config: PerceptionScenario):
+def build_diagram(config: object):
     """The scenario's system diagram (for `hoap-drake diagram`)."""
     return BuildPerceptionDiagram(config).diagram
 
@@ -209,7 +188,7 @@ def build_diagram(config: PerceptionScenario):
 # ----------------------------------------------------------------------------- the run
 
 
-def simulate_frames(s: PerceptionScenario, meshcat=None, name: str = "perception"):
+def simulate_frames(s: object, meshcat=None, name: str = "perception"):
     """Builds the diagram and renders ``simulation_duration`` worth of camera frames through the
     front end; returns (handles, root context, true obstacles). The frames' results are in
     ``handles.front_end.results``. With a Meshcat, the run is recorded into it."""
@@ -220,8 +199,8 @@ def simulate_frames(s: PerceptionScenario, meshcat=None, name: str = "perception
                                set_visualizations_while_recording=False)
     try:
         simulator.Initialize()
-        frames = int(math.floor(s.simulation_duration * s.camera.fps + 1e-9))
-        simulator.AdvanceTo(frames / s.camera.fps)
+        frames = int(math.floor(s.simulation_duration * s.task.camera.fps + 1e-9))
+        simulator.AdvanceTo(frames / s.task.camera.fps)
         simulator.AdvancePendingEvents()   # the frame due exactly at the end
     except HoapDrakeError:
         raise
@@ -233,15 +212,15 @@ def simulate_frames(s: PerceptionScenario, meshcat=None, name: str = "perception
         meshcat.PublishRecording()
     root = simulator.get_context()
     truth = true_obstacles(h.plant, h.scene_graph, h.plant.GetMyContextFromRoot(root),
-                           s.obstacles)
+                           s.task.obstacles)
     return h, root, truth
 
 
-def _frame_metrics(result, truth, s: PerceptionScenario) -> dict:
+def _frame_metrics(result, truth, s: object) -> dict:
     env = result.environment
-    tall = [t for t in truth if t.size[2] > s.targets.min_obstacle_height]
-    acc = compare_boxes(env.obstacles, truth, s.targets.match_gate_m)
-    normal_err, offset_err = floor_errors(env, true_height=s.floor_height)
+    tall = [t for t in truth if t.size[2] > s.task.targets.min_obstacle_height]
+    acc = compare_boxes(env.obstacles, truth, s.task.targets.match_gate_m)
+    normal_err, offset_err = floor_errors(env, true_height=s.task.floor_height)
     matched = {m[0] for m in acc.matches}
     return {
         "accuracy": acc,
@@ -255,23 +234,16 @@ def _frame_metrics(result, truth, s: PerceptionScenario) -> dict:
     }
 
 
-def run(config: PerceptionScenario, name: str, out_dir, *, seed=None, duration=None,
-        quiet: bool = True, record=None) -> dict:
+def run(scenario, name: str, out_dir, context, options) -> dict:
     """Runs the scenario and writes its outputs into `out_dir` (module docstring)."""
     from hoap_drake.perception.plots import perception_plots
     from hoap_drake.planning.com_path import free_space, path_clearance, plan_com_path_detailed
     from hoap_drake.planning.rrt import PlanningError
-    from hoap_drake.scenarios.runner import make_meshcat
     from hoap_drake.walking.footsteps import plan_along_path
 
-    s = dataclasses.replace(config)
-    if seed is not None:
-        s.random_seed = int(seed)
-    if duration is not None:
-        s.simulation_duration = float(duration)
-    validate(s, name)
+    s = scenario
     out_dir = Path(out_dir)
-    do_record = s.record if record is None else record
+    do_record = s.record if options.record is None else options.record
     meshcat = make_meshcat() if do_record else None
     wall0 = time.perf_counter()
     h, root, truth = simulate_frames(s, meshcat, name)
@@ -281,7 +253,7 @@ def run(config: PerceptionScenario, name: str, out_dir, *, seed=None, duration=N
     env = last.environment
 
     # The COM path on the last frame's environment.
-    p = s.planner
+    p = s.task.planner
     failure = None
     plan = None
     t = time.perf_counter()
@@ -326,7 +298,7 @@ def run(config: PerceptionScenario, name: str, out_dir, *, seed=None, duration=N
         h.sensor.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
     noisy = np.asarray(h.noise.get_output_port().Eval(
         h.noise.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
-    plots = perception_plots(out_dir / "plots", last, truth, plan, s, clean, noisy, results)
+    plots = perception_plots(out_dir / "plots", last, truth, plan, s.task, clean, noisy, results)
     stage_names = list(results[0].timings_ms)
     logs = {
         "frame_time": np.array([r.stats["time"] for r in results]),
@@ -343,7 +315,7 @@ def run(config: PerceptionScenario, name: str, out_dir, *, seed=None, duration=N
     if meshcat is not None:
         from hoap_drake.perception.plots import draw_in_meshcat
 
-        draw_in_meshcat(meshcat, last, plan, s, h)
+        draw_in_meshcat(meshcat, last, plan, s.task, h)
         write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())
     wall = time.perf_counter() - wall0
     sim_time = root.get_time()
@@ -392,8 +364,8 @@ def _summarise(per_frame, results, truth, s) -> dict:
     }
 
 
-def _failure(m: dict, s: PerceptionScenario):
-    t = s.targets
+def _failure(m: dict, s: object):
+    t = s.task.targets
     if m["obstacles_found"] < m["obstacles_true"]:
         return (f"found {m['obstacles_found']} of the {m['obstacles_true']} obstacles taller than "
                 f"{t.min_obstacle_height} m in some frame (missed {', '.join(m['missed'])})")
@@ -406,7 +378,7 @@ def _failure(m: dict, s: PerceptionScenario):
             return f"{key} = {m[key]:.4f} {unit}, above the target {limit} {unit}"
     if m["phantoms"] > 0:
         return f"{m['phantoms']} phantom obstacle(s) perceived (boxes matching no real obstacle)"
-    if m.get("path_clearance_true_min_m", math.inf) < s.planner.robot_radius:
+    if m.get("path_clearance_true_min_m", math.inf) < s.task.planner.robot_radius:
         return (f"the COM path passes {m['path_clearance_true_min_m']:.3f} m from a real "
-                f"obstacle, less than the robot's radius {s.planner.robot_radius:.3f} m")
+                f"obstacle, less than the robot's radius {s.task.planner.robot_radius:.3f} m")
     return None

@@ -1,0 +1,65 @@
+"""The fractional task (thesis ch. 5): PID against PI^lambda D^mu on the triple pendulum, and the
+reduced-model gains on the full HOAP-3. A standalone task: the experiment runs on the reduced
+model (`hoap_drake.control.experiment`), with its own outputs; this module gives it the task
+interface, the seed, and the robot scenario of ``full_robot.scenario``. The scenario's
+``simulation_duration`` is the stand-up's length (``--duration`` rescales it and its regions).
+"""
+
+from hoap_drake.control.experiment import FractionalTask, validate as validate_experiment
+from hoap_drake.control import experiment
+from hoap_drake.errors import ConfigError, HoapDrakeError
+
+__all__ = ["FractionalTask"]
+
+NAME = "fractional"
+USES_ROBOT = False
+STANDALONE = True
+
+
+def validate(scenario, where: str) -> None:
+    validate_experiment(scenario.task, where)
+    if scenario.task.full_robot.enabled:
+        robot_scenario(scenario)
+
+
+def describe(scenario) -> str:
+    c = scenario.task
+    return scenario.description or (
+        f"fractional-order vs PID control of the triple pendulum ({c.reference.duration:g} s "
+        f"stand-up, +{c.load.added_mass[0]:g} kg per link)")
+
+
+def needs(scenario) -> str | None:
+    return None
+
+
+def prepare(scenario, context):
+    return None
+
+
+def robot_scenario(scenario):
+    """The robot scenario named by ``full_robot.scenario`` (a shipped name or a path), loaded."""
+    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+
+    name = scenario.task.full_robot.scenario
+    try:
+        _, path = resolve_scenario(name)
+        return load_scenario(path)
+    except HoapDrakeError as e:
+        raise ConfigError(f"full_robot.scenario {name!r}: {e}") from e
+
+
+def run(scenario, name: str, out_dir, context, options) -> dict:
+    """The experiment, its outputs written into `out_dir`; returns the summary."""
+    c = scenario.task
+    robot = robot_scenario(scenario) if c.full_robot.enabled else None
+    duration = scenario.simulation_duration
+    return experiment.run(c, name, out_dir, seed=scenario.random_seed, robot_scenario=robot,
+                          duration=None if duration == c.reference.duration else duration,
+                          quiet=options.quiet, record=options.record)
+
+
+def build_diagram(scenario):
+    """No one diagram: the experiment builds many closed loops (ConfigError)."""
+    raise ConfigError("the fractional task has no single system diagram to draw (it builds one "
+                      "closed loop per controller, region and load)")
