@@ -286,7 +286,8 @@ def incremental_form(ss: fr.DiscreteStateSpace) -> fr.DiscreteStateSpace:
 
 
 def sampled_form(ss: fr.DiscreteStateSpace) -> fr.DiscreteStateSpace:
-    """``[z; u_held]`` realisation with no direct feedthrough (see the module docstring).
+    """``[z; u_held]`` realisation, no direct feedthrough
+    (docs/chapter5.md#sampled-data-semantics).
 
     ``A_s = [[A, 0], [C, 0]]``, ``B_s = [B; D]``, ``C_s = [0, I]``, ``D_s = 0``: after the
     update at ``t_k`` the output is ``C z_k + D e_k``, held until ``t_{k+1}``.

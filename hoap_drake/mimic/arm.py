@@ -117,7 +117,7 @@ class ArmDifferentialIK:
         return J[:, self._iv]
 
     def limit_gradient(self, q_arm) -> np.ndarray:
-        """g = -dH/dq of Liegeois' cost (module docstring), 1/rad."""
+        """g = -dH/dq of Liegeois' cost (docs/chapter2.md#arm-mimicking), 1/rad."""
         return -2.0 * (np.asarray(q_arm) - self._mid) / self._range ** 2
 
     def rates(self, q_robot, q_arm, v_task, dt: float | None = None) -> np.ndarray:

@@ -29,7 +29,7 @@ from hoap_drake.errors import ConfigError, DataError
 
 @dataclasses.dataclass
 class DepthNoiseConfig:
-    """The depth error model of the module docstring (SI units).
+    """The depth error model of docs/chapter6.md#room-camera (SI units).
 
     Attributes:
       sigma_near: standard deviation of the depth error at ``range_near``, m.

@@ -139,7 +139,7 @@ def _rpy(R) -> np.ndarray:
 
 
 def environment_xml(env: Environment) -> str:
-    """The environment as the XML text of the module docstring."""
+    """The environment as the XML text of docs/chapter6.md#environment-file."""
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              f'<environment version="{FORMAT_VERSION}" frame="{env.frame}" units="m">']
     a, b, c, d = env.floor.coefficients

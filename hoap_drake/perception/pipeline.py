@@ -35,7 +35,7 @@ class PerceptionError(DataError):
 
 @dataclasses.dataclass
 class PipelineConfig:
-    """Parameters of the pipeline (SI units, radians); see the module docstring."""
+    """Parameters of the pipeline (SI units, radians); see docs/chapter6.md#stages."""
 
     room_bounds: list[float] = dataclasses.field(default_factory=lambda: [-1.5, 1.5, -1.2, 1.2])
     wall_margin: float = 0.02
@@ -299,10 +299,11 @@ def _fit_plane(points: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, flo
 def ransac_floor(points: np.ndarray, normals: np.ndarray, threshold: np.ndarray,
                  config: PipelineConfig, rng: np.random.Generator,
                  weights: Optional[np.ndarray] = None) -> tuple[Plane, np.ndarray]:
-    """The floor plane and its inlier mask (module docstring). PerceptionError if none.
+    """The floor plane and its inlier mask (docs/chapter6.md#stages). PerceptionError if none.
 
     The refit weighs each voxel point by `weights` (the raw points it stands for), so that it
-    fits the raw points: unweighted, the sparse voxels of the noise's tails would pull it."""
+    fits the raw points: unweighted, the sparse voxels of the noise's tails would pull it.
+    """
     weights = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
     n_pts = len(points)
     cos_tilt = math.cos(config.floor_max_tilt)

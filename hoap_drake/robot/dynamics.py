@@ -298,7 +298,7 @@ def forward_dynamics_aba(plant: MultibodyPlant, context, tau) -> np.ndarray:
 
     Args:
       plant: a finalized continuous MultibodyPlant (time_step = 0) without contact (see the
-        module docstring).
+        docs/chapter2.md#what-the-routes-include).
       context: the plant's own context (not a diagram's) holding (q, v).
       tau: (nv,) generalized forces (N m, N) in plant velocity order, besides gravity.
 
