@@ -302,8 +302,7 @@ def ransac_floor(points: np.ndarray, normals: np.ndarray, threshold: np.ndarray,
     """The floor plane and its inlier mask (docs/chapter6.md#stages). PerceptionError if none.
 
     The refit weighs each voxel point by `weights` (the raw points it stands for), so that it
-    fits the raw points: unweighted, the sparse voxels of the noise's tails would pull it.
-    """
+    fits the raw points: unweighted, the sparse voxels of the noise's tails would pull it."""
     weights = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
     n_pts = len(points)
     cos_tilt = math.cos(config.floor_max_tilt)
