@@ -17,7 +17,7 @@ from hoap_drake.perception.environment import Obstacle, Plane
 
 
 def floor_frame(floor: Plane) -> tuple[np.ndarray, np.ndarray]:
-    """(R_WF, p_WF): the floor frame (docs/chapter6.md#obstacle-boxes) (F's z = the upward normal)."""
+    """(R_WF, p_WF): the floor frame, F's z the upward normal (docs/chapter6.md#obstacle-boxes)."""
     n = floor.normal if floor.normal[2] >= 0 else -floor.normal
     x = np.array([1.0, 0.0, 0.0]) - n[0] * n
     if np.linalg.norm(x) < 1e-6:

@@ -166,8 +166,7 @@ def _arc_free(space: FreeSpace, centre, r, a0, a1, radius) -> bool:
 def round_corners(path: np.ndarray, space: FreeSpace, corner_radius: float, spacing: float,
                   max_turn: float, min_radius: float = 0.0) -> tuple[np.ndarray, float, int]:
     """Fillets at the interior vertices (docs/chapter6.md#com-path, step 4), resampling (step 5).
-    Returns (path, curvature of the tightest arc in 1/m, number of corners left sharp).
-    """
+    Returns (path, curvature of the tightest arc in 1/m, number of corners left sharp)."""
     P = np.asarray(path, dtype=float)
     if len(P) < 3 or corner_radius <= 0:
         return _resample_line(P, spacing), 0.0, _sharp_corners(P)

@@ -36,7 +36,9 @@ def right_foot_share(in_contact_r: bool, in_contact_l: bool, zmp_xy, p_r, p_l) -
 
 
 class WalkingController(LeafSystem):
-    """Whole-body IK and inverse-dynamics feed-forward of a walk (docs/chapter2.md#walking-controller).
+    """Whole-body IK and inverse-dynamics feed-forward of a walk.
+
+    Derivation: docs/chapter2.md#walking-controller.
 
     .. pydrake_system::
 
