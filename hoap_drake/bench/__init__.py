@@ -132,7 +132,7 @@ def _triple_pendulum_cost(n: int = 100_000) -> float:
 
 #: Chapter packages with benchmarks of their own (`run_benchmarks(repeats) -> dict` and
 #: `table_rows(results) -> [(name, value, ratio)]`).
-CHAPTER_BENCHMARKS = ("hoap_drake.learning.bench", "hoap_drake.learning.door_bench",
+CHAPTER_BENCHMARKS = ("hoap_drake.bench.standup", "hoap_drake.bench.door",
                       "hoap_drake.control.bench", "hoap_drake.perception.bench")
 
 

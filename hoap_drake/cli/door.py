@@ -1,5 +1,4 @@
-"""Command-line actions of chapter 4's learning half (wired into ``hoap-drake`` by
-``add_subcommands``).
+"""Command-line actions of chapter 4's learning half (``add_subcommands`` wires them in).
 
     hoap-drake door demos --out DIR [--seed N]
         write the synthetic door-opening demonstrations (9 participants x 10 trials) to DIR
@@ -12,8 +11,8 @@
 (``DoorPlan.save``), DIR/selector.json (the robot-scaled selector) and DIR/plots/fig_4_7.png
 (states per behaviour), fig_4_8.png (selector matrix), fig_4_9.png (reward profiles: the human's
 as a line with its spread, the imitation's episode means as boxes, the innovation's as crosses,
-behaviour changes dotted). Bad input raises a ``HoapDrakeError`` (the CLI prints one line and
-exits 2).
+behaviour changes dotted; drawn by ``hoap_drake.learning.door.figures``). Bad input raises a
+``HoapDrakeError`` (the CLI prints one line and exits 2).
 """
 
 from __future__ import annotations

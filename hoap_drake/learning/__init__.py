@@ -1,1 +1,1 @@
-"""Learning from demonstration (thesis chapters 3 and 4): demos/, standup/ (ch. 3), door/ (ch. 4)."""
+"""Learning from demonstration: demos/ (shared), standup/ (thesis ch. 3), door/ (ch. 4)."""

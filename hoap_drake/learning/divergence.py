@@ -1,6 +1,6 @@
-"""The normalised Kullback-Leibler divergence of reward profiles, shared by chapter 3
-(the KL imitation, eq. 3.1, the 2013 variant) and chapter 4 (the global imitation index J, eq. 4.8 with the
-normalisation of 4.3.3)."""
+"""The normalised Kullback-Leibler divergence of reward profiles, shared by chapter 3 (the KL
+imitation, eq. 3.1, the 2013 variant) and chapter 4 (the global imitation index J, eq. 4.8
+with the normalisation of 4.3.3)."""
 
 import numpy as np
 

@@ -1,25 +1,10 @@
 """C3D motion-capture files (ezc3d): marker trajectories in, marker trajectories out; gaps.
 
-Reading (``read_c3d_markers``)
-------------------------------
-- the frame rate from the file (``POINT:RATE``, else the header), checked against an expected
-  rate when the caller has one (the participant's sidecar);
-- the unit from ``POINT:UNITS`` (``mm``, ``cm`` or ``m``; anything else, or no unit, is a
-  ``DataError``), coordinates converted to metres;
-- labels from ``POINT:LABELS`` (and ``LABELS2`` ...), mapped to canonical names through a
-  ``MarkerMap``; missing required markers are named in the error;
-- occluded samples: NaN coordinates or a negative residual (the C3D convention) become NaN.
+``read_c3d_markers(path, marker_map)`` -> ``C3dMarkers`` (rate, unit-scaled positions in m,
+checked frame rate; ``TrialRejected`` for unusable trials); ``write_c3d_markers`` writes
+them; ``fill_gaps`` fills short marker gaps (``DEFAULT_MAX_GAP_S``) by cubic splines.
 
-Gaps (``fill_gaps``)
---------------------
-A run of missing samples up to ``max_gap_s`` (default 0.1 s, 24 frames at 240 Hz) is filled
-by a cubic spline through all the marker's valid samples (``scipy.interpolate.CubicSpline``,
-not-a-knot); a short gap touching the start or the end is held at the nearest valid sample
-(a spline would extrapolate). A longer gap rejects the trial: ``TrialRejected`` (a
-``DataError``) says which marker, where and how long.
-
-Writing (``write_c3d_markers``): ezc3d, coordinates in mm, ``POINT:UNITS = mm``, optional
-``SUBJECTS:NAMES``; written to a temporary file and renamed (atomic).
+Derivations and findings: docs/chapter3.md#c3d-files
 """
 
 from __future__ import annotations

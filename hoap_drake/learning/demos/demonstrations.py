@@ -1,42 +1,11 @@
 """A folder of sit-to-stand demonstrations: participants, trials, the human chains' dynamics.
 
-Folder layout (what ``synthetic.write_synthetic_demonstrations`` writes, and what a lab's
-export should look like)::
+``load_demonstrations(folder)`` -> ``DemonstrationSet`` of ``Participant`` s (sidecar
+``participant.json``, C3D trials, the fitted 3-link chain, its ZMP (eq. 2.55) and torques
+(eq. 2.34)); ``load_participant``, ``read_sidecar``, ``motion_onset``, ``smooth_motion``;
+``normalise_time`` puts every trial on one time grid (``NormalisedTrial``).
 
-    DEMOS_DIR/
-      markers.json                 optional: canonical marker name -> label in the files
-      participant01/
-        participant.json           the sidecar: {"participant": 1, "weight_kg": 68.3,
-                                   "height_m": 1.79, "frame_rate_hz": 240, "trials": 20}
-        trial01.c3d ... trial20.c3d
-      participant02/ ...
-
-Sidecar fields: ``participant`` (a positive integer, the thesis' participant number), ``weight_kg``
-and ``height_m`` (required); ``frame_rate_hz`` (every file must have that rate), ``trials`` (that
-many C3D files must be there), ``name`` (must equal the files' ``SUBJECTS:NAMES`` when they
-have one) are optional. Disagreements are ``DataError``s naming the file and the field, and so
-is a body that does not fit the stated height (the ankle-to-shoulder length of the markers
-outside 0.78 H +-20 %: a wrong unit or a wrong height).
-
-Per trial: markers read (``c3d``), short gaps filled, a long gap rejects the trial (recorded
-with its reason, not fatal unless a participant is left with no trial); the chain fitted per
-frame (``humans``); the motion's onset found and the quiet sitting before it cropped (see
-``motion_onset``); ``q`` low-passed by the biomechanics convention (Winter): a zero-lag
-4th-order Butterworth at ``FILTER_CUTOFF_HZ`` = 6 Hz (a 2nd-order filter run forward and
-backward, ``scipy.signal.filtfilt``), then differentiated twice by central differences
-(``numpy.gradient``); then ZMP (eq. 2.55) and torques (eq. 2.34) of the participant's chain.
-(``robot.recording.smooth_derivatives``, the smoothing spline used for the robot's recording,
-gives the same derivatives within noise but costs about 10 ms per joint and trial: 5 s for the
-160 trials.)
-
-Time normalisation (3.4.3, ``normalise_time``): "we took the slowest movement as the basis and
-stretch[ed] the other trajectories as if the human is still": every trial is extended to the
-slowest trial's duration by holding its last posture at rest (``method="hold"``, the default:
-q constant, qd = qdd = 0, so the ZMP and torques are the static ones of that posture). A time
-scaling to the slowest duration is available as ``method="scale"``; it changes velocities,
-hence ZMP and torques, which is why it is not the default. Trials are then resampled to a
-common rate (``DEFAULT_RTPM_RATE_HZ``, 100 Hz, the robot's sample rate) for the rewards and the
-RTPM.
+Derivations and findings: docs/chapter3.md#demonstration-folders
 """
 
 from __future__ import annotations

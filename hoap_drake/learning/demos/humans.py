@@ -1,25 +1,10 @@
 """The human 3-link model from markers (thesis 3.4.1 and appendix B).
 
-- Masses from the body weight (appendix B, table B.1, after NASA 1995): link 1 (foot + calf)
-  7.54 %, link 2 (thighs, hip flap, pelvis) 34.86 %, link 3 (the rest) 57.60 % (they sum to
-  100 %).
-- The sagittal plane: z is up (checked: the shoulders must be above the ankles); "forward" is
-  the horizontal direction from the ankles to the first metatarsal heads, averaged over the
-  trial, so a participant may face any direction in the lab. Each joint centre is the mean of
-  the left and right markers, projected on that plane, relative to the ankle (the chain's
-  origin, the trial's median ankle position: the feet do not move).
-- Joint centres: ankle = lateral malleolus, knee = femoral epicondyle, hip = greater
-  trochanter, and the end of link 3 the "middle of the chest", ``MID_CHEST_FRACTION`` (0.65)
-  of the way from the hip to the acromion.
-- Lengths per participant: the medians over all frames of all usable trials of ankle-knee,
-  knee-hip and hip-mid chest distances.
-- The fit per frame (``fit_chain``): the absolute angles ``q`` minimising the squared distance
-  between the chain's knee, hip and link-3 tip (fixed lengths) and the marker joint centres,
-  by Gauss-Newton from the segment directions, vectorised over frames; its RMS residual is
-  reported.
-- The foot (ZMP limits): the heel and the toe tip placed from the ankle and first metatarsal
-  markers with ``FOOT_HEEL_RATIO`` / ``FOOT_TOE_RATIO`` (there is no heel marker), in m from
-  the ankle along the forward direction.
+``human_link_masses(weight)`` (appendix B, table B.1), ``sagittal_track(positions)`` (the
+sagittal plane and the joint sites), ``segment_lengths``, ``fit_chain`` (the per-frame
+absolute link angles), ``foot_range`` (the ZMP limits from the foot markers).
+
+Derivations and findings: docs/chapter3.md#human-3-link-chain
 """
 
 from __future__ import annotations

@@ -1,34 +1,10 @@
 """Kalman filter and Rauch-Tung-Striebel smoother for skeleton joint tracks (thesis 4.3.1).
 
-The thesis improves the Kinect's skeleton tracking "using a Kalman Filter" (4.3.1) and says no
-more. Here every coordinate of every joint is an independent 1-D kinematic track:
+``kalman_smooth(t, z, q=..., measurement_std=..., model="cv" | "ca")`` -> ``KalmanResult``
+(filtered or RTS-smoothed positions and their derivatives, non-uniform steps allowed);
+``transition`` gives the discretised model of one step.
 
-- constant velocity (``model="cv"``): state ``(p, v)``, the acceleration a white noise of
-  spectral density ``q`` (m^2 s^-3). Over a step ``dt`` (the usual discretisation, e.g.
-  Bar-Shalom, Li and Kirubarajan 2001, 6.2.2)::
-
-      F = [[1, dt], [0, 1]],   Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]
-
-- constant acceleration (``model="ca"``): state ``(p, v, a)``, the jerk a white noise of
-  spectral density ``q`` (m^2 s^-5)::
-
-      F = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]]
-      Q = q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]]
-
-- measurement ``z = p + w``, ``w ~ N(0, r^2)`` with ``r`` the measurement std (m): a scalar, one
-  per coordinate ``(M,)``, or one per sample ``(N, M)`` (e.g. inflated for "inferred" Kinect
-  samples). A NaN measurement is missing: that step only predicts.
-- time steps may be non-uniform (dropped frames): ``F`` and ``Q`` are rebuilt from each ``dt``.
-- initial state: the coordinate's first finite measurement with variance ``initial_position_std^2``
-  (1 m by default: wide, so the first update decides), zero velocity (and acceleration) with
-  ``initial_velocity_std`` (``initial_acceleration_std``).
-- smoothing: the RTS backward pass ``x_s[k] = x_f[k] + C_k (x_s[k+1] - x_p[k+1])``,
-  ``C_k = P_f[k] F_k^T P_p[k+1]^-1``, ``P_s[k] = P_f[k] + C_k (P_s[k+1] - P_p[k+1]) C_k^T``.
-
-Vectorised over coordinates: ``z`` is ``(N, ...)`` (for example ``(N, 20, 3)``, all joints at
-once), flattened to ``M`` tracks and reshaped back; the loop runs over time only. For a uniform
-step the forward gain converges to the steady-state gain of the discrete algebraic Riccati
-equation (checked against ``scipy.linalg.solve_discrete_are`` in the tests).
+Derivations and findings: docs/chapter4.md#kalman-smoothing
 """
 
 from __future__ import annotations

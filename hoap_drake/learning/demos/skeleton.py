@@ -1,75 +1,11 @@
-"""Skeleton recordings (Kinect v1 style) of door-opening demonstrations: the file format.
+"""Skeleton recordings (Kinect v1 style) of door demonstrations: the file format (the public
+contract: one trial = ``PNN_TMM.csv`` + ``PNN_TMM.json`` sidecar, the door in the camera frame).
 
-The thesis recorded its door-opening demonstrations with a Kinect and its skeleton tracker
-(4.3.1: 9 participants x 10 trials, states "measured with respect to the Kinect position"). It
-does not say how they were stored; this module defines the plain format the project reads and
-writes. It is the public contract: anything that writes these two files can be learned from.
+``read_skeleton_trial(csv)`` -> ``SkeletonTrial`` (checked; short tracking gaps filled,
+``TrialRejected`` for long ones); ``write_skeleton_trial(folder, trial)``; ``as_read(trial)``
+the trial as the reader would return it, without files; ``fill_tracking_gaps``.
 
-One trial = two files in one folder, named ``PNN_TMM.csv`` and ``PNN_TMM.json`` (``NN`` the
-participant number, ``MM`` the trial number, two digits each, from 01).
-
-The CSV (``PNN_TMM.csv``)
--------------------------
-- Comma separated, one header row, then one row per skeleton frame.
-- Header: ``time_s`` first, then for every joint four columns ``<JOINT>_x, <JOINT>_y,
-  <JOINT>_z, <JOINT>_state`` (any joint order; the writer uses ``JOINTS`` order).
-- Joints: the 20 of the Kinect v1 skeleton, ``JOINTS`` (HIP_CENTER, SPINE, SHOULDER_CENTER,
-  HEAD, SHOULDER_LEFT, ELBOW_LEFT, WRIST_LEFT, HAND_LEFT, SHOULDER_RIGHT, ELBOW_RIGHT,
-  WRIST_RIGHT, HAND_RIGHT, HIP_LEFT, KNEE_LEFT, ANKLE_LEFT, FOOT_LEFT, HIP_RIGHT, KNEE_RIGHT,
-  ANKLE_RIGHT, FOOT_RIGHT). All 20 are required (the centre of mass uses every segment); a
-  column for any other name is an error (``DataError`` lists the unknown and the known names).
-  LEFT / RIGHT are the person's own sides.
-- ``time_s``: seconds from any origin, strictly increasing (steps need not be uniform: the
-  Kinect drops frames). A time column named otherwise (``time_ms``, ``t``) is rejected.
-- Positions in metres in the camera frame ``kinect_skeleton`` (Kinect skeleton space): origin
-  at the depth sensor, ``z`` along the optical axis away from the sensor (depth, > 0 for
-  anything in view), ``y`` up in the image, ``x`` to the sensor's left (to the viewer's right
-  when facing the sensor); right-handed. The camera may be tilted: nothing assumes ``y`` is
-  vertical (the door's hinge axis in the sidecar gives the vertical).
-- ``state``: 2 tracked, 1 inferred (the tracker guessed the joint, e.g. occluded), 0 not
-  tracked. For state 0 the position is *ignored whatever it holds* (the writer writes ``nan``;
-  a real Kinect log may hold zeros or garbage); for states 1 and 2 it must be finite.
-
-The sidecar (``PNN_TMM.json``)
-------------------------------
-``{"format": "hoap_drake.skeleton", "version": 1, "participant": NN, "trial": MM,
-"height_m": ..., "weight_kg": ..., "hand": "right" | "left" (the grasping hand), "units":
-{"length": "m", "time": "s"}, "camera_frame": "kinect_skeleton", "frames": N,
-"door": {...}, "ground_truth": {...} (optional)}`` where ``frames`` is the number of CSV rows
-and ``door`` (all positions in the camera frame, m)::
-
-    "hinge_bottom": [x, y, z]   a point on the hinge axis at the floor
-    "hinge_top":    [x, y, z]   a point higher on the hinge axis (the axis is the vertical)
-    "knob":         [x, y, z]   the knob centre with the door closed
-    "width_m", "height_m":      the panel's size
-    "knob_inset_m":             the knob centre's distance from the latch edge, along the panel
-    "knob_offset_m":            the knob centre's distance in front of the panel face on the
-                                side the door opens to
-    "opens_towards_camera":     true if the door opens towards the camera's side of its plane
-
-``ground_truth`` is free-form for readers (the synthetic generator writes the true behaviour
-intervals and the door angle per frame); nothing in this module or the learning needs it.
-
-Errors
-------
-Every problem is a ``DataError`` naming the file, the column or field (and the frame/time
-where there is one) and what to do: unknown joint names, missing joints (or a joint missing
-one of its four columns), a missing or malformed time column, non-monotonic time, length units
-other than metres (also caught when positions look like millimetres), non-finite tracked
-positions, states other than 0/1/2, a missing sidecar, a sidecar whose format, participant,
-trial or frame count disagrees with the file name or the CSV, missing sidecar fields.
-
-Tracking loss
--------------
-A run of state-0 samples of a joint is filled when it lasts at most ``max_gap_s`` (default
-0.25 s): its duration is the time from its first to its last missing sample plus one median
-frame step (so ``n`` frames at 30 Hz last ``n / 30`` s). Interior runs are filled by a cubic
-spline in time through all of that joint's tracked (state 1 or 2) samples
-(``scipy.interpolate.CubicSpline``, not-a-knot); a run touching the start or the end of the
-trial is held at the nearest tracked sample (a spline would extrapolate). A longer run rejects
-the trial (``TrialRejected``, a ``DataError``) naming the trial, the joint and the time span.
-Filled samples are flagged in ``SkeletonTrial.filled``; inferred ones are kept as they are and
-flagged in ``SkeletonTrial.inferred`` (the Kalman step may trust them less).
+Derivations and findings: docs/chapter4.md#skeleton-recording-format
 """
 
 from __future__ import annotations
@@ -162,7 +98,7 @@ class DoorInCamera:
     def from_dict(cls, d, where: str) -> "DoorInCamera":
         if not isinstance(d, dict):
             raise DataError(f"{where}: field 'door' must be an object (see "
-                            "hoap_drake.learning.skeleton for its fields)")
+                            "hoap_drake.learning.demos.skeleton for its fields)")
         vec = {}
         for key in ("hinge_bottom", "hinge_top", "knob"):
             if key not in d:
@@ -298,8 +234,8 @@ def fill_tracking_gaps(t: np.ndarray, positions: np.ndarray, state: np.ndarray, 
 
 def _field(meta: dict, key: str, where: str):
     if key not in meta:
-        raise DataError(f"{where}: field {key!r} is missing; see hoap_drake.learning.skeleton "
-                        "for the sidecar's fields")
+        raise DataError(f"{where}: field {key!r} is missing; see "
+                        "hoap_drake.learning.demos.skeleton for the sidecar's fields")
     return meta[key]
 
 
@@ -314,7 +250,7 @@ def _read_sidecar(json_path: Path, participant: int, trial: int) -> dict:
     where = str(json_path)
     if not json_path.is_file():
         raise DataError(f"{json_path}: sidecar missing; every PNN_TMM.csv needs its PNN_TMM.json "
-                        "beside it (see hoap_drake.learning.skeleton for its fields)")
+                        "beside it (see hoap_drake.learning.demos.skeleton for its fields)")
     try:
         meta = json.loads(json_path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as e:

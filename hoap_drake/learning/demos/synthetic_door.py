@@ -1,60 +1,12 @@
-"""Synthetic door-opening demonstrations, written as Kinect-like skeleton recordings.
+"""Synthetic door-opening demonstrations as Kinect-like skeleton recordings (``skeleton``).
 
-**This data is synthetic.** The thesis' Kinect recordings (4.3.1: 9 participants x 10 trials,
-Kinect at 30 Hz, each behaviour performed one after the other because the participants were
-told to) are not public, so ``generate_door_demonstrations`` makes a stand-in with the same
-protocol from a kinematic model of a person opening a door; it is nobody's recorded motion.
-Deterministic for a seed (the same seed gives the same bytes). Files: ``skeleton``'s format.
+**Synthetic**: the thesis' Kinect recordings (4.3.1, 9 participants x 10 trials at 30 Hz)
+are not public; a kinematic model of a person opening a door, deterministic for a seed.
+``synthetic_door_recordings(seed=...)`` gives the ``SkeletonTrial`` s in memory,
+``generate_door_demonstrations(out_dir, seed=...)`` writes them (same bytes for a seed);
+``synthetic_people``, ``synthetic_door_trial`` (with its ground truth).
 
-The model (all in the door frame D of the shared conventions, then seen by the camera)
-------------------------------------------------------------------------------------------
-- The door: the human one, a 0.90 x 2.00 m panel, the knob 0.98 m high, 0.06 m in from the
-  latch edge and 0.06 m proud of the room-side face: ``knob_D = (0.84, 0.06, 0.98)``.
-- People: ``n_participants`` heights spread evenly over 1.55-1.90 m (in a seeded order),
-  weights from a BMI drawn in 22-26. Joint positions from the height with Drillis-Contini
-  style proportions (hip joints 0.52 H high, 0.14 H apart; shoulders 0.81 H, 0.21 H apart;
-  head centre 0.925 H; upper arm 0.186 H, forearm 0.146 H, wrist to the HAND joint 0.05 H;
-  ankles 0.039 H), each person's segments scaled by a 2 % spread. Each person has a preferred
-  walking speed (0.6-1.1 m/s), reach and release durations, and stopping distance; trials vary
-  about them.
-- b1 approach: standing still 0.3-0.6 s, then walking from 2.0-2.8 m in front of the door
-  (laterally within 0.25 m of the stopping point) with a smooth start (0.5-0.8 s), a cruise at
-  the walking speed and a smooth stop (0.6-0.9 s), gait-like sway: the pelvis and trunk sway
-  sideways (1.5-3 cm at the stride frequency) and bob (1-2 cm at the step frequency,
-  1.5-1.9 steps/s), the feet step, the arms swing; the person stops 0.45-0.65 m in front of
-  the door facing it (yaw -pi/2 +- 4 deg), the right shoulder in front of the knob (+-4 cm),
-  then pauses 0.15-0.4 s.
-- b2 grasp: the right hand moves from rest to the knob in 0.8-1.5 s, minimum-jerk with a small
-  upward-forward bow and a smooth random deviation (about 1 cm), then holds 0.2-0.5 s (turning
-  the knob). The HAND joint grips the knob at a fixed offset of at most 1.5 cm, rotating with
-  the panel.
-- b3 pull back: the person steps back 0.5-0.9 m (minimum-jerk, average 0.35-0.55 m/s, a
-  smaller sway) towards a place about 0.45-0.55 m from where the knob ends, turning 10-25 deg
-  to their right (towards the knob), while the door opens to 60-85 deg on the same profile; the
-  hand stays on the knob, so it follows the knob's arc about the hinge. Then a 0.1-0.35 s hold.
-- b4 release: the hand goes down to rest in 0.6-1.2 s (minimum-jerk); the person stands
-  0.5-0.9 s. The door stays open.
-- Arms: shoulder-elbow-hand by two-link inverse kinematics with the elbow down and out (a
-  stretched arm when the hand is out of reach), the wrist on the forearm.
-- Camera: a Kinect 2.5-3.5 m from the door's centre, 30-55 deg off the door's normal on the
-  hinge side (the person walks in front of the latch half, so it sees them from the front-side
-  and the opening panel stays out of the line of sight), 0.9-1.1 m high, looking at the door
-  area (a point 0.9 m along the door from the hinge, 1.1 m in front of it, 0.9 m high), rolled
-  +-2 deg. Skeleton space axes (``skeleton``).
-- Sampling: 30 Hz with 1 ms jitter and 1 % dropped frames (non-uniform steps); the clock starts
-  at an arbitrary 5-50 s.
-- Kinect-like errors: white noise per coordinate with std ``0.01 m (depth / 2 m)^2``; 0-4 runs
-  per trial of 5-20 inferred frames (state 1) on random joints (more on the far side of the
-  body), with 3x the noise and a 2 cm bias; in 35 % of the trials 1-2 tracking losses (state 0,
-  positions written as NaN) of 1-5 frames (at most 0.17 s, below the reader's 0.25 s), none
-  longer: the default set loads entirely. ``long_dropouts`` adds, for the listed (participant,
-  trial) pairs, a 0.6 s loss of the right hand during the grasp (for tests of rejection).
-
-Ground truth (the sidecar's ``ground_truth``, in the CSV's clock): ``segments_s`` (each
-behaviour's ``[start, end]``: approach from the first frame to the start of the reach, grasp to
-the start of the pull, pull_back to the start of the release, release to the last frame),
-``door_angle_rad`` per frame, ``approach_speed_mps``, ``step_back_m``, ``door_angle_max_rad``,
-``grip_offset_m``. Readers do not need it.
+Derivations and findings: docs/chapter4.md#synthetic-door-demonstrations
 """
 
 from __future__ import annotations
@@ -372,7 +324,7 @@ def synthetic_door_trial(person: Person, trial: int, rng: np.random.Generator, *
     segments_s = {b: [round(float(bounds[i]), 6), round(float(bounds[i + 1]), 6)]
                   for i, b in enumerate(BEHAVIOURS)}
     gt = {
-        "note": "synthetic (hoap_drake.learning.door_synthetic); times on the CSV's clock",
+        "note": "synthetic (hoap_drake.learning.demos.synthetic_door); times on the CSV's clock",
         "segments_s": segments_s,
         "door_angle_rad": [round(float(a), 5) for a in alpha],
         "door_angle_max_rad": round(float(alpha_f), 6),

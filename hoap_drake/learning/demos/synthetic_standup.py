@@ -1,50 +1,11 @@
 """Synthetic sit-to-stand demonstrations, written as real C3D files with the 21 markers.
 
-The thesis' motion capture (8 participants x 20 trials, Qualisys, 240 Hz; table 3.2, fig.
-3.10) is not public, so ``write_synthetic_demonstrations`` makes a stand-in with the same shape:
-8 participants with the weights and heights of table 3.2, 20 trials each at 240 Hz, the
-21-marker set, one sidecar per participant. It is deterministic for a seed. **It is synthetic**:
-a kinematic model of a human rising from a chair, not anyone's recorded motion.
+**Synthetic**: the thesis' motion capture (table 3.2) is not public; a kinematic model of a
+human rising from a chair, deterministic for a seed. ``write_synthetic_demonstrations(out,
+SyntheticConfig(...))`` writes the folder ``load_demonstrations`` reads; ``synthetic_trial``
+and ``synthetic_participant_body`` make one trial / body in memory.
 
-The model
----------
-Body: segment lengths from the height with average anthropometric proportions (Drillis and
-Contini, as tabulated by Winter: ankle height 0.039 H, ankle-knee 0.246 H, knee-hip 0.245 H,
-hip-shoulder 0.288 H, upper arm 0.186 H, forearm 0.146 H), each scaled by a per-person factor
-(2 % spread); foot length 0.14 H (the thesis' human foot / height ratio, 3.5.3).
-
-Motion, in absolute sagittal angles of shank, thigh and trunk (the chain's ``q1, q2, q3``), over
-a normalised rise phase ``s`` of a rise lasting ``D`` seconds (1.7-2.3 s, the natural speed;
-a person's mean drawn from 1.85-2.15 s, trials spread 0.06 s around it), built from
-minimum-jerk transitions ``m(s; a, b)`` (0 before ``a``, 1 after ``b``), after the phases of
-Schenkman et al. (1990):
-
-1. flexion momentum (s = 0 to about 0.38): the trunk pitches forward from about 8 degrees to a
-   peak lean of about 40 degrees (person 36-44, trial +-2.5);
-2. momentum transfer (around seat-off, s about 0.33): the shank rotates forward by about 8
-   degrees (ankle dorsiflexion, peak at s about 0.43) while the trunk's flexion is braked and
-   the thigh starts to rise (from s about 0.26, as the seat unloads);
-3. extension (to s = 1): the thigh rises from nearly horizontal (about -84 degrees) to upright,
-   the trunk (by s = 0.97) and the shank return near vertical;
-4. stabilisation (s > 0.95): a small damped sway (about 1 degree, 1.2 Hz, 0.4 s decay) of the
-   shank and trunk into quiet standing.
-
-These timings keep the 3-link model's ZMP (eq. 2.55, appendix-B masses) physically sensible:
-behind the heel while seated (the chair is not modelled, as in thesis fig. 3.5), then on the
-foot from about two thirds of the rise to the end, without overshooting the toe (a shorter
-extension, s = 0.33 to 0.9, drove the ZMP 4 cm past the toe for 0.2 s: a human would fall).
-
-Each trial starts with 0.3-0.7 s of quiet sitting and ends with 0.8-1.2 s of quiet standing, so
-the trials differ in length (hence the time normalisation). Person-to-person variability: body
-proportions, seated and standing postures (+-2 degrees), rise speed and lean; trial-to-trial:
-duration, lean, phase timing (+-0.02), postures (+-1 degree). The arms hang from the shoulders
-and swing forward up to about 30 degrees with the trunk's flexion.
-
-Markers: the joint centres of the model placed in a lab frame (z up, the participant facing a
-random heading within +-11 degrees), with bilateral offsets for each marker (feet about
-0.17 H apart, etc.), pelvis and thorax markers rigid with the trunk; Gaussian noise of 1 mm per
-coordinate; in 15 % of the trials one marker is occluded for 5 to 19 frames (at most 0.08 s,
-short enough to be filled), written as NaN. Heels are not marked, as in the thesis' set.
+Derivations and findings: docs/chapter3.md#synthetic-stand-up-demonstrations
 """
 
 from __future__ import annotations
@@ -78,9 +39,9 @@ TABLE_3_2 = (
 )
 
 _DESCRIPTION = (
-    "synthetic sit-to-stand demonstrations (hoap_drake.learning.synthetic): a kinematic model of "
-    "a human rising from a chair (flexion momentum, momentum transfer, extension, "
-    "stabilisation), not recorded motion"
+    "synthetic sit-to-stand demonstrations (hoap_drake.learning.demos.synthetic_standup): a "
+    "kinematic model of a human rising from a chair (flexion momentum, momentum transfer, "
+    "extension, stabilisation), not recorded motion"
 )
 
 

@@ -25,7 +25,8 @@ class DoorLearnConfig:
       selector_substates: z of 4.3.2.
       gmm_method: "bm" (Binary Merging) or "bic"; gmm_max_components: the largest K tried.
       eps, W: eq. 4.13-4.14 (human units, m^2 and 1/m^2, 1/rad^2); door_scale, knob_scale,
-        antiknob_distance, antiknob_width: the task terms (door_rewards reading 5), m.
+        antiknob_distance, antiknob_width: the task terms (docs/chapter4.md#door-rewards,
+        reading 5), m.
       samples_per_episode: M, states scored per episode.
       hand_via_points: free via points of the grasp (before the knob) and of the release.
       hand_episode_time: duration of one hand episode, s.

@@ -153,7 +153,7 @@ def select_by_bic(trajectories, dims, *, seed: int, max_components: int = 12,
 def fit_behaviour_dynamics(trajectories, dims, *, method: str = "bm", seed: int,
                            max_components: int = 12, **options) -> GmrDynamics:
     """One behaviour's GMR dynamics. ``trajectories``: ``[(t, xi, xi_dot), ...]`` per trial (as
-    ``door_demos.behaviour_trajectories`` gives, frame D); ``dims``: the components to model
+    ``segmentation.behaviour_trajectories`` gives, frame D); ``dims``: the components to model
     (names of ``STATE_NAMES`` or column indices); ``method``: ``"bm"`` or ``"bic"``;
     ``options``: passed to ``binary_merging`` / ``select_by_bic``."""
     if method == "bm":

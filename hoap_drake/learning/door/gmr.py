@@ -1,83 +1,12 @@
-"""GMM / GMR dynamical systems of the door behaviours (thesis 4.2.1, eq. 4.2-4.7), with the
-number of Gaussians chosen by Binary Merging (Khansari-Zadeh and Billard 2010) or by BIC.
+"""GMM / GMR dynamical systems of the door behaviours (thesis 4.2.1, eq. 4.2-4.7).
 
-The model
----------
-Each behaviour is a time-independent first-order system ``xi_dot = f(xi)`` (eq. 4.2) with its
-attractor moved to the origin (4.2.1: "we can transfer the attractor to the origin"): every
-trial is shifted by *its own* final state, ``x = xi - xi_goal``, so all trials end at 0. A
-Gaussian mixture of the joint vector ``[x; xi_dot]`` (``2 d`` dimensions, ``d`` the modelled
-state components, ``dims``) is fitted by scikit-learn's ``GaussianMixture`` (k-means
-initialisation, then EM on the log-likelihood eq. 4.5; seeded by an explicit integer), and GMR
-(eq. 4.6-4.7) is its conditional mean,
+``GmrDynamics``: a GMM of ``[xi; xi_dot]`` read as ``xi_dot = f(xi - goal)`` (eq. 4.6-4.7;
+``predict``, ``reproduce``, ``is_stable``); ``fit_gmm`` (k-means + EM), ``stabilise`` (the
+sufficient stability conditions), ``fit_gmr``; ``behaviour_data``, ``velocity_error``,
+``reproduction_error``, ``convergence_rate``; ``synthetic_point_to_point`` test data.
+Model selection: ``gmm_selection``.
 
-    f(x) = sum_k h_k(x) (A_k x + b_k),   A_k = S_vx^k (S_xx^k)^-1,   b_k = mu_v^k - A_k mu_x^k,
-    h_k(x) = pi_k N(x; mu_x^k, S_xx^k) / sum_j pi_j N(x; mu_x^j, S_xx^j),
-
-vectorised over any number of queries (``GmrDynamics.predict``; log-densities and a log-sum-exp,
-so queries far from every Gaussian keep finite weights). The conditional covariance
-``sum_k h_k (C_k + m_k m_k^T) - f f^T`` (``C_k = S_vv^k - A_k S_xv^k``, ``m_k`` the component's
-conditional mean) comes with ``return_cov=True``.
-
-Readings of the printed equations: eq. 4.3 prints a factor ``1/K`` in front of a mixture whose
-priors already sum to 1 (the density would integrate to 1/K); we use the plain mixture (the
-factor cancels in eq. 4.7 anyway). Eq. 4.7 prints the weights without the priors ``pi_k``; the
-conditional mean of the mixture of eq. 4.3 needs them, so ``h_k`` includes ``pi_k``. The dots of
-eq. 4.6 are lost in the printed text; the formula above is the standard GMR it describes.
-
-Stability (what "Binary Merging" guarantees, and how we do it)
--------------------------------------------------------------
-With ``b_k = 0`` and ``A_k + A_k^T`` negative definite for every ``k``, ``V(x) = x^T x`` gives
-``V_dot = sum_k h_k x^T (A_k + A_k^T) x < 0`` for ``x != 0``: the origin is globally
-asymptotically stable (Khansari-Zadeh and Billard's sufficient conditions; with ``A_k + A_k^T
-<= -2 margin I`` the decay is at least exponential at rate ``margin``). EM alone does not give
-this. We *enforce* it, as BM and SEDS do, by a constrained re-estimation of the regression part
-with the gating (``pi_k, mu_x^k, S_xx^k``) of the EM fit held fixed (``stabilise``):
-
-    min_{A_1..A_K}  mean_n || v_n - sum_k h_k(x_n) A_k x_n ||^2
-    s.t.            b_k = 0,  (A_k + A_k^T) / 2 <= -margin I   for every k,
-
-a convex problem (least squares over a convex set), solved by accelerated projected gradient
-(FISTA) from the projected unconstrained least-squares solution. The projection onto the set is
-exact per block: keep the antisymmetric part, clip the eigenvalues of the symmetric part at
-``-margin``. Every iterate is feasible, so the returned model is stable even if the iterations
-stop early. Each component is then rewritten as a joint Gaussian consistent with its ``A_k``
-(``mu_v = A mu_x``, ``S_vx = A S_xx``, ``S_vv = A S_xx A^T + R_k`` with ``R_k`` the component's
-responsibility-weighted residual covariance), so the model stays a GMM of ``[x; xi_dot]`` and
-eq. 4.6 applied to it gives exactly ``sum_k h_k(x) A_k x``.
-
-Binary Merging, as we read the paper's idea (no code of it was used or exists in Python)
----------------------------------------------------------------------------------------
-BM starts from many Gaussians and merges pairs of neighbouring Gaussians while the model stays
-stable and its estimation error stays under a threshold (thesis 4.2.1). Here:
-
-1. fit ``K0 = max_components`` Gaussians (k-means + EM) and stabilise; its normalised velocity
-   error ``e0`` (below) is the reference and the threshold is ``e0 + accuracy_tol``;
-2. neighbours: pairs of components that follow each other along a demonstration (the most
-   responsible component changes from one to the other between consecutive samples), tried in
-   order of their Bhattacharyya distance in the joint space;
-3. a merge replaces the pair by its moment-matched Gaussian (same weight, mean and covariance as
-   the pair together), refines the whole mixture by a few EM iterations started from it, and
-   stabilises; it is accepted if the error stays within the threshold (stability holds by
-   construction and is checked); the first acceptable merge among the ``max_tries`` closest
-   pairs is taken and the search repeats; BM stops when no tried merge is acceptable.
-
-The error used throughout is the normalised RMS velocity error on the training samples,
-``e = sqrt(mean ||v - f(x)||^2) / sqrt(mean ||v||^2)`` (0: perfect, 1: as bad as predicting 0).
-
-BIC baseline: ``K = 1 .. K_max`` fitted the same way, the least ``GaussianMixture.bic`` wins,
-then (by default) the same stabilisation, so the two methods differ only in how K is chosen.
-``compare_bm_bic`` also reports the unconstrained BIC model (plain eq. 4.6, no stabilisation).
-
-Reproduction metric (``reproduction_error``): each demonstration is reproduced from its own
-start; the error is the mean of the two mean closest-point distances (demonstration samples to
-the reproduced path and back: a symmetric mean Chamfer distance, no time alignment), in the
-model's units (m, and rad for ``theta_com``; an approach model mixes the two). Convergence rate:
-the fraction of new starts, drawn uniformly in the box of all (shifted) demonstration samples
-inflated by ``start_margin`` of its size on every side, that come within ``tol`` of the goal
-before ``t_max`` (RK4 with a fixed step).
-
-Units: SI, frame D (``door_plan``): positions m, theta rad, velocities m/s and rad/s, time s.
+Derivations and findings: docs/chapter4.md#gmr
 """
 
 from __future__ import annotations
@@ -120,7 +49,7 @@ class GmrDynamics:
         means: ``(K, 2 d)`` joint means, state part first.
         covariances: ``(K, 2 d, 2 d)`` joint covariances, symmetric positive definite.
         dims: the state components modelled (indices into the demonstrations' ``xi`` columns).
-        state_names: their names (e.g. from ``door_plan.STATE_NAMES``), for messages and files.
+        state_names: their names (e.g. from ``plan.STATE_NAMES``), for messages and files.
         method: how the model was made (``"bm"``, ``"bic"``, ``"fixed"``, ...), informative.
         info: JSON-able facts about the fit (errors, K tried, times), informative.
 

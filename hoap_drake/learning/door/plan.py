@@ -1,21 +1,10 @@
-"""The robot's door-opening plan: the hand-over from chapter 4's learning to the contact simulation.
+"""The robot's door-opening plan: the hand-over from chapter 4's learning to the simulation.
 
-Thesis 4.3.4: a candidate trajectory is a cubic spline in state space (eq. 4.23-4.25) through
-via points xi* = [xi_com, xi_hand] = (x_com, y_com, theta_com, x_hand, y_hand, z_hand); the COM
-part becomes footsteps for the walking planner, the hand part is followed by the arm's Jacobian
-IK. `DoorPlan` holds those via points for the four behaviours, at the robot's scale, and is what
-`hoap-drake door learn` writes (``plan_imitation.json``, ``plan_innovation.json``) and what
-`sims/door.yaml` executes.
+``DoorPlan``: the via points xi* (eq. 4.23-4.25) of the four behaviours (``BehaviourPlan``,
+``spline``), at the robot's scale; ``save`` / ``load_door_plan`` (JSON, what ``hoap-drake
+door learn`` writes and the ``door`` scenario reads); ``BEHAVIOURS``, ``STATE_NAMES``.
 
-Frame D (the door's, as in ``models/door.sdf``): origin on the floor on the hinge axis; +x along
-the closed panel from the hinge to the latch; +y towards the side the door opens to (where the
-robot stands); +z up. theta_com is the yaw of the robot's body (its forward axis) about +z of D,
-so a robot facing the closed door has theta = -pi / 2. Positions in m, angles in rad.
-
-Per behaviour the times start at 0 (the behaviour's own clock); the state is continuous from
-one behaviour to the next (the last via point of one equals the first of the next, within
-`CONTINUITY_TOL`). Which parts of xi a behaviour drives (thesis 4.3.1): approach and pull_back
-move the COM (the hand rides along), grasp and release move the hand (the COM stands).
+Derivations and findings: docs/chapter4.md#door-plan
 """
 
 from __future__ import annotations

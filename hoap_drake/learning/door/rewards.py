@@ -1,58 +1,11 @@
 """Reward profiles of the four door-opening behaviours (thesis 4.3.3, eq. 4.13-4.22).
 
-Every behaviour's reward is the mean of an imitation term (how close the state is to the
-behaviour's GMR reference, eq. 4.13-4.14) and a task term (how well the behaviour's goal is
-met); the robot and the human are scored by the same functions, which is what lets eq. 4.8 - 4.9
-compare them (the "reward space" of the thesis).
+``behaviour_reward(BehaviourTask, xi, RewardSettings)``: the mean of the imitation term
+(eq. 4.13-4.14, ``imitation_reward``) and the behaviour's task term (``closeness_reward``,
+``antiknob_reward``, ``alpha_reward``); ``DoorGeometry`` (``HUMAN_DOOR``),
+``door_angle_from_hand``, ``generalised_kl``, ``phase_profile``.
 
-    d_i = (xi_i - xi_i*)^T W (xi_i - xi_i*)                        (4.13)
-    r_i = 1 / (eps + d_i)                                         (4.14)
-    r(b1) = (r_com  + r_door) / 2      approach                   (4.15)
-    r(b2) = (r_hand + r_knob) / 2      grasp                      (4.16)
-    r(b3) = (r_com  + alpha / alpha_max) / 2    pull back         (4.17, 4.19)
-    r(b4) = (r_hand + r_antiknob) / 2  release                    (4.18)
-    alpha = (alpha_x + alpha_y) / 2, alpha_x = acos(x / l), alpha_y = asin(y / l)   (4.20-4.22)
-
-Readings of the ambiguous places (each tested in tests/learning/test_door_rewards.py)
--------------------------------------------------------------------------------------
-1. *xi_i* and time.* GMR (eq. 4.6) is a time-independent dynamical system, so its reproduction is
-   a path whose timing is the model's own, not the demonstrator's or the robot's. We take xi_i*
-   as the point of the reference path nearest to xi_i in the W metric (``imitation_reward``):
-   a state on the path scores the full reward whatever its timing.
-2. *Scale of r_i.* 1 / (eps + d) peaks at 1 / eps while the task terms lie in [0, 1], so the
-   printed 1/2-sums would be dominated by r_i. We use eps / (eps + d) (the same Cauchy shape,
-   scaled by the constant eps): 1 on the path, 1/2 at d = eps. Every term then lies in [0, 1];
-   the scaling cancels in the normalised KL of eq. 4.8.
-3. *The sum over e in eq. 4.15-4.18.* It mixes an episode sum with per-state task terms. We read
-   each equation per sampled state (the reward of the state, (imitation + task) / 2, in [0, 1]);
-   "the sum over the episode" is the episode's share of the profile, and an episode's reward is
-   the mean of its samples (mu(e) of eq. 4.10).
-4. *Robot and human units.* Robot positions are multiplied by rho (human door width / robot
-   door width) before eq. 4.13 and before the task distances (``RewardSettings.scale``), so
-   eps, W and the task scales mean the same for both; angles do not scale.
-5. *Task terms.* r_door = 1 / (1 + (|p_com - p_door| / s_door)^2) with p_door the approach's
-   goal on the floor (the pose from which the knob is reached); r_knob likewise with the
-   hand-knob distance and s_knob; r_antiknob = 1 / (1 + exp(-(|p_hand - p_knob| - d_0) / w)),
-   the sigmoid from 0 (hand on the knob) to 1 (hand well away); r_alpha = alpha / alpha_max
-   clipped to [0, 1] with alpha_max = pi / 2, the end of the range where eq. 4.21-4.22 are
-   defined (arcsin's range), the door's useful "fully open".
-6. *Eq. 4.21-4.22 and the knob's offset.* Printed, they hold for a hand on the panel's line at
-   distance l from the hinge. A knob stands proud of the panel: in the panel's frame it is at
-   (a, b) (a along the panel, b out of its room-side face), at radius l = hypot(a, b) and polar
-   angle phi_k = atan2(b, a) about the hinge. We read l as that radius (not the door's width)
-   and rotate the hand by -phi_k about the hinge before eq. 4.21-4.22, so a hand on the knob
-   gives exactly the hinge angle for every alpha in [0, pi/2] (tested to 1e-9 rad); the printed
-   form (l = width, no rotation) is ``door_angle_printed``, off by about phi_k (6.6 deg for the
-   robot's door). The arguments are clipped to [-1, 1] so a hand slightly off the circle (noise)
-   still gives a finite angle.
-7. *Normalisation for the KL.* ``normalised_kl`` (hoap_drake.learning.rewards) divides each
-   profile by its own total (eq. 4.8 as printed: shapes); ``generalised_kl`` (sum p log(p / q)
-   - p + q, >= 0 and 0 only for p = q) compares profiles that are both divided by one reference
-   total, which keeps the reward level: the per-episode (local) imitation of door_learning uses
-   it with the human's total, the innovation (eq. 4.9) with the imitation's.
-
-Door geometry (frame D of door_plan): origin on the floor on the hinge axis, +x along the
-closed panel, +y into the room; the panel's room-side face is the plane y = 0 when closed.
+Derivations and findings: docs/chapter4.md#door-rewards
 """
 
 from __future__ import annotations
@@ -302,7 +255,7 @@ def generalised_kl(p, q, *, floor: float = 1e-12) -> np.ndarray:
 def phase_profile(rewards, n_episodes: int, n_samples: int) -> np.ndarray:
     """A reward series (K,) over one behaviour resampled at the episode grid (n_episodes,
     n_samples): episode e's sample m at phase (e + (m + 1) / n_samples) / n_episodes, the
-    phases at which door_learning samples the robot's episodes."""
+    phases at which door.task samples the robot's episodes."""
     r = np.asarray(rewards, dtype=float)
     if r.ndim != 1 or r.size < 2:
         raise DataError(f"phase_profile: need a reward series of at least 2 samples, got "

@@ -237,15 +237,8 @@ def _box_margin(task: DoorTask, k: int, z):
 def innovate(task: DoorTask, imitation: SearchResult, *, seed: int,
              progress: bool = False) -> SearchResult:
     """Maximise J' (eq. 4.9) about the imitation, each episode's mean >= the imitation's
-    (eq. 4.10).
-
-    Local stage (fig. 4.3): episode by episode, the imitation's via point k is perturbed by
-    Delta within +- innovation_box; episode k runs from the innovation's via point k - 1 to the
-    perturbed one and the following episodes along the imitation's via points until the state
-    is the imitation's again (the next COM step; a hand episode leaves the COM and the door
-    angle perturbed), all scored and constrained. Delta = 0 keeps the previous program's
-    episodes, which met every constraint, so every local program starts feasible. Global stage: all decisions at once in
-    +- global_box about the local answer (in the initial population)."""
+    (eq. 4.10): a local stage episode by episode, then ``global_stage``. See
+    docs/chapter4.md#innovation-local-and-global-stages."""
     t0 = time.perf_counter()
     c = task.config
     Q = imitation.profile

@@ -1,74 +1,12 @@
-"""Door-opening demonstrations: frame D, states xi, segmentation into the four behaviours.
+"""Door demonstrations: frame D, states xi, segmentation into the four behaviours (4.3.1).
 
-Thesis 4.3.1: a Kinect records people opening a door; after a Kalman filter each trial gives
-the states ``xi = [xi_com, xi_hand]``, ``xi_com = (x, y, theta)`` and ``xi_hand = (x, y, z)``,
-and is "automatically classified into the four behaviours" b1 approach, b2 grasp, b3 pull
-back, b4 release. This module turns ``skeleton`` recordings into ``DoorDemo`` s.
+``load_door_demonstrations(folder)`` / ``door_demos(trials)`` -> ``DoorDemo`` s: each trial
+Kalman-smoothed (``kalman``), expressed in the door frame D (``door_frame``), reduced to
+``xi = (x_com, y_com, theta_com, x_hand, y_hand, z_hand)`` (``trial_states``, the COM from
+``com_weights``) and cut into approach, grasp, pull_back, release (``segment_states``,
+``SegmentationConfig``); ``behaviour_trajectories`` per behaviour.
 
-Frame D (the shared convention, ``door_plan``): origin on the floor on the hinge axis, +z up
-the axis, +x along the closed panel from the hinge to the latch, +y to the side the door opens
-to, theta the body yaw about +z (facing the closed door: -pi/2). The thesis measures the states
-"with respect to the Kinect position"; we learn in D instead, so that demonstrations with
-different camera placements agree and the robot (whose door is known in D) can use them. From
-the sidecar's door (``skeleton.DoorInCamera``): ``z_D`` the unit hinge axis (bottom to top),
-the origin the bottom point; the knob's horizontal direction ``u`` from the axis lies at the
-angle ``phi = atan2(knob_offset, width - knob_inset)`` from the panel, so ``x_D = R_z(-phi) u``
-and ``y_D = z_D x x_D``. D is right-handed with +y the opening side only when the door is hinged
-on the left as seen from the opening side; ``opens_towards_camera`` is checked against where the
-camera lies, and a mirrored door is a ``DataError`` (mirror the recording's x to use it).
-``X_DC`` (``DoorFrame``): ``p_D = R_DC p_C + p_DC``.
-
-Smoothing: every joint coordinate through ``kalman.kalman_smooth`` (constant velocity, white
-acceleration of density ``accel_psd``) in the camera frame, the measurement std the Kinect-like
-``noise_std_at_2m (depth / 2 m)^2`` per sample (depth = the camera z), times
-``inferred_noise_factor`` for inferred samples; gap-filled samples are given to the filter as
-missing (it bridges them itself). Positions and velocities are then rotated into D.
-
-COM (``COM_SEGMENTS``): a segment model, Dempster's mass fractions and centre-of-mass
-locations as tabulated by Winter (2009, Biomechanics and Motor Control of Human Movement,
-table 4.1) mapped onto the Kinect joints: head+neck 8.1 % at HEAD; trunk 49.7 % half way from
-the hip joints' midpoint to the shoulders' midpoint; per side upper arm 2.8 % at 0.436 of
-shoulder-elbow, forearm 1.6 % at 0.430 of elbow-wrist, hand 0.6 % at HAND, thigh 10.0 % at
-0.433 of hip-knee, shank 4.65 % at 0.433 of knee-ankle, foot 1.45 % half way ankle-FOOT (sum
-100 %). The COM is then a fixed linear combination of joints (``com_weights``), so its velocity
-is the same combination of the joints' smoothed velocities. ``x_com, y_com`` its horizontal
-position in D. theta: the facing direction, perpendicular (to the right, seen from above) to the
-sum of the hip line and the shoulder line (left minus right joint), both projected on the
-floor: the thesis only says "orientation of the COM"; the two lines together are less noisy
-than either. Unwrapped (continuous), theta_dot from the smoothed velocities. ``xi_hand`` the
-grasping hand's HAND joint in D.
-
-Segmentation (4.3.1, thresholds in ``SegmentationConfig``), frame indices on the smoothed xi:
-
-1. contact: the hand is "on the knob" when within ``knob_tolerance`` of the knob's arc (the
-   circle the knob centre sweeps about the hinge at its height, for door angles -0.25 to
-   2 rad); breaks shorter than ``contact_merge_s`` are bridged; the longest run of at least
-   ``min_contact_s`` is the grasp ``[c0, c1)``. None: "grasp never occurs".
-2. grasp onset ``s2``: the onset (below) of the hand's approach to the (closed) knob, from
-   ``c0`` back, with ``hand_onset_speed``; not before the COM stops (the last frame before
-   ``c0`` with horizontal COM speed above ``move_speed``). The hand's median height on the
-   knob must be ``min_rise`` above its height at ``s2``.
-3. pull-back onset ``s3``: the first frame in ``(c0, c1)`` with the COM retreating from the
-   door plane (``y_com`` rate) faster than ``move_speed``; its onset with ``com_onset_speed``.
-   None: "pull_back never occurs". The COM must retreat ``min_pull_back``.
-4. release onset ``s4``: ``c1`` is where the hand leaves the arc (a contact lasting to the end
-   means "release never occurs"); the onset of the hand's speed away from the arc, with
-   ``hand_onset_speed``; the hand must drop by ``min_release_drop`` afterwards.
-5. approach = ``[0, s2)``: the COM must come ``min_approach`` closer to the door plane in it.
-
-Onsets: a threshold on a speed detects a motion late (a motion from rest starts at zero
-speed), by about 0.1 s here. A smooth motion from rest (zero acceleration at the start, as in
-minimum-jerk reaching, Flash and Hogan 1985) has its speed growing as ``(t - t0)^2``, so from
-the last crossings before the motion's peak speed of ``v1`` (at ``t1``) and of ``4 v1`` (at
-``t2``), ``t0 = 2 t1 - t2``; when the peak stays below ``4 v1``, ``t1`` itself. On the
-synthetic set (seed 0, 90 trials) this puts 92 % of the grasp onsets and 98-99 % of the
-pull-back and release onsets within 0.2 s of the truth (median errors 0.05-0.06 s).
-
-The segments are ``approach [0, s2), grasp [s2, s3), pull_back [s3, s4), release [s4, N)``:
-they cover the trial. The door angle per frame (``DoorDemo.door_angle``) follows from the hand
-on the knob during pull_back (eq. 4.20-4.22 average ``arccos(x / l)`` and ``arcsin(y / l)``
-of the hand; we take ``atan2(y_hand, x_hand) - phi``, the same angle for a hand on the knob's
-circle, robust to the hand being off the circle by noise), 0 before, held after.
+Derivations and findings: docs/chapter4.md#segmentation-into-behaviours
 """
 
 from __future__ import annotations
@@ -476,7 +414,7 @@ def load_door_demonstrations(folder, *, config: SegmentationConfig | None = None
             _log.warning("%s: ignored, not named PNN_TMM.csv", p)
     if not trials:
         raise DataError(f"{folder}: no trials (PNN_TMM.csv with PNN_TMM.json); generate a "
-                        "synthetic set with hoap_drake.learning.door_synthetic."
+                        "synthetic set with hoap_drake.learning.demos.synthetic_door."
                         "generate_door_demonstrations(folder) or `hoap-drake door learn` "
                         "without a folder")
     demos = door_demos([read_skeleton_trial(p, max_gap_s=cfg.max_gap_s) for p in trials], cfg)

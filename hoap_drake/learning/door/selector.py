@@ -1,54 +1,12 @@
-"""The behaviour selector pi(b | s) of the door task (thesis 4.3.2, eq. 4.11-4.12, fig. 4.7-4.8).
+"""The behaviour selector pi(b | s) of the door task (thesis 4.3.2, eq. 4.11-4.12).
 
-Method
-------
-Each state component ``s_i`` of ``xi = (x_com, y_com, theta_com, x_hand, y_hand, z_hand)``
-(``door_plan.STATE_NAMES``, frame D) is split into ``z`` sub-states (default 10, as the papers)
-of equal length ``Delta s_i = l_i / z`` over ``[s_i_min, s_i_max]``, the range of *all* the human
-data (every behaviour). The thesis prints ``Delta s_i = l_1 / z``; we read the index ``1`` as
-``i`` (each state gets its own step; with one length for all, the angle and the positions could
-not share a table). Counting every sample of every trial of each behaviour ``b`` gives the
-selector matrix ``M[i, a, b] = P(b | s_i in sub-state a)`` (fig. 4.8); eq. 4.11 takes the product
-over the states, ``P(b | s_hat) = prod_i P(b | s_i in a_i)``, normalised over the behaviours here
-(so the ``probabilities`` sum to 1; the argmax is unchanged), and eq. 4.12 the argmax.
+``SelectorMatrix.fit(trajectories_by_behaviour)`` (z sub-states per state, counts per
+behaviour), ``.probabilities(x)`` / ``.select(x)``, ``.for_robot(rho)``, ``to_dict`` /
+``from_dict``; the ``BehaviourSelector`` LeafSystem (``AddBehaviourSelector``): input port
+``state`` (6), output ports ``behaviour`` (1, index into ``BEHAVIOURS``) and
+``probabilities`` (4).
 
-Choices the thesis leaves open (and the reading taken)
-------------------------------------------------------
-- Counting (``counting``): ``"per_sample"`` (default, the literal reading) counts every sample,
-  ``P(b | a) = (c[i,a,b] + alpha) / (sum_b' c[i,a,b'] + m alpha)``: the behaviours' durations act
-  as their priors. ``"balanced"`` first turns each behaviour's counts into the distribution of its
-  own samples, ``P(a | b) = (c[i,a,b] + alpha) / (N_b + z alpha)``, then ``P(b | a) = P(a | b) /
-  sum_b' P(a | b')``: every behaviour weighs the same, and eq. 4.11 becomes exactly naive Bayes
-  with a uniform prior (with per-sample counting each of the six factors carries the prior, so
-  it is counted six times). Measured on the test's synthetic door set (60 trials to fit, 30
-  held out, z = 10; ``tests/learning/test_selector.py``): per-sample counting agrees with the
-  true behaviour on 0.86 of the held-out samples, balanced counting on 0.72 (it wins the short
-  grasp and release, 0.99 and 0.97 recall, and loses the long approach and pull-back), and a
-  25-nearest-neighbour classifier on the same six states, as a reference of how separable the
-  states are, on 0.89: the behaviours share their boundary states (the approach ends where the
-  grasp stands, the pull-back starts at the grasp's end and ends at the release's start), so no
-  state-only selector reaches 1. The issue's metric is the fraction of *time* the selected
-  behaviour is right, hence the default.
-- Empty sub-states: Laplace (additive) smoothing ``alpha = smoothing`` (default 1 count, must be
-  > 0), so no product of eq. 4.11 is ever 0 and a sub-state no human visited says "no preference"
-  (uniform under balanced counting) instead of vetoing a behaviour.
-- States outside ``[s_min, s_max]`` fall into the end sub-states (clipped), as do states at
-  ``s_max`` exactly.
-- Angles: ``theta_com`` is binned as given (no wrapping): in frame D the person faces the door
-  near ``-pi/2`` throughout, far from the ``+-pi`` cut.
-
-Robot scale factor rho (``for_robot``)
---------------------------------------
-The thesis: ``l'_i = l_i / rho`` and ``Delta s'_i = l'_i / z`` (again ``l_1`` read as ``l_i``).
-Positions are in frame D, whose origin is the door's hinge axis on the floor, so a door ``rho``
-times smaller is the same scene scaled by ``1 / rho`` about that origin: the edges of every
-position state are divided by ``rho`` (``s'_min = s_min / rho`` with the length ``l_i / rho``);
-the angle's edges are unchanged (angles do not scale). The matrix itself is unchanged: a robot
-state ``xi'`` gets the probabilities the human state ``(positions * rho, angle)`` has.
-``ROBOT_SCALE_FACTOR = 0.90 / 0.44``: the human door's width over the robot door's
-(``models/door.sdf``).
-
-Drake: ``BehaviourSelector`` (``AddBehaviourSelector``) wraps a ``SelectorMatrix``.
+Derivations and findings: docs/chapter4.md#behaviour-selector
 """
 
 from __future__ import annotations
@@ -300,8 +258,8 @@ class BehaviourSelector(LeafSystem):
         - probabilities
 
     - ``state`` (6; m, m, rad, m, m, m): ``xi = (x_com, y_com, theta_com, x_hand, y_hand,
-      z_hand)`` in frame D (``door_plan.STATE_NAMES``).
-    - ``behaviour`` (1): the index into ``door_plan.BEHAVIOURS`` of the most probable behaviour
+      z_hand)`` in frame D (``plan.STATE_NAMES``).
+    - ``behaviour`` (1): the index into ``plan.BEHAVIOURS`` of the most probable behaviour
       (eq. 4.12), as a float (0 approach, 1 grasp, 2 pull_back, 3 release).
     - ``probabilities`` (4): ``P(b | state)`` of eq. 4.11, normalised to sum 1, in
       ``BEHAVIOURS`` order.

@@ -1,24 +1,11 @@
 """Identification of HOAP-3's 3-link model from the real stand-up recording (thesis 3.4.1).
 
-Differential Evolution over ``(l1, l2, l3, m1, m2, m3)`` minimising the mean absolute error
-between the model ZMP (eq. 2.55, point masses) and the ZMP measured by the feet's force sensors,
-subject to ``|tau| <= 9 N m`` (eq. 2.34 reading) over the whole recording (thesis table 3.1,
-fig. 3.4). Posed as a ``MathematicalProgram`` (six bounded variables, one vectorised cost, one
-vectorised constraint) and solved through ``hoap_drake.optim.solve_de``; the whole population's
-ZMPs are one broadcast over ``(S, N)``.
+``identify_hoap3(folder)`` / ``identify_chain(t, q_abs, zmp)`` -> ``IdentificationResult``:
+DE over (l1, l2, l3, m1, m2, m3) minimising the ZMP error (eq. 2.55) subject to the torque
+limit (eq. 2.34), as a ``MathematicalProgram`` (``identification_program``; table 3.1,
+fig. 3.4).
 
-Settings follow the recording's own run (README of the data: population 15, 300 generations,
-F = CR = 0.8, best/1/exp). Bounds: lengths 0.05-0.5 m, masses 0.05-8.8 kg (8.8 kg is the whole
-robot); the recording's README says its bounds were "each initial guess +-1", guesses not given.
-
-The mass scale is not identifiable from the ZMP
------------------------------------------------
-The point-mass ZMP depends on the masses only through their ratios: multiplying all three by
-``c`` leaves it unchanged, and multiplies every torque by ``c``. So the ZMP fit fixes the lengths
-and the mass *ratios*, and the torque bound only caps the scale. We report the masses scaled so
-that the peak ``|tau|`` equals the 9 N m bound (the constraint binds), which is where the
-thesis' own answer sits (its table 3.1 parameters give a knee peak of 8.99 N m on this
-recording), and the raw DE masses beside them.
+Derivations and findings: docs/chapter3.md#identification-of-hoap-3s-3-link-model
 """
 
 from __future__ import annotations

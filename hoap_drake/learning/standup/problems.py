@@ -1,71 +1,11 @@
 """HOAP-3's stand-up as Drake ``MathematicalProgram``s: imitation, KL, innovation, combined.
 
-Thesis 3.2-3.4.2, algorithms 2 and 3. The decision variables are the via point of the cubic
-spline (``q_m1, q_m2, q_m3``, absolute link angles, rad) or, for the innovation, its
-perturbation ``Delta q`` from the imitation's via point. Every candidate is simulated
-(``simulation.simulate_pd``: spline tracked by the triple pendulum under PD), and the ZMP and
-torques of the simulated motion are scored by the robot's reward (``rewards``).
+Thesis 3.2-3.4.2, algorithms 2 and 3: ``RobotStandup`` (postures, limits, model),
+``StandupEvaluator`` (simulates and scores a population of via points);
+``imitation_program`` (eq. 3.14), ``kl_program`` (eq. 3.1), ``innovation_program``
+(eq. 3.16), ``combined_program`` (eq. 3.18, weight rho).
 
-Costs
------
-- imitation, eq. 3.14: ``sum_{k=1}^{N-1} (r_hat(k+1) - r(k+1))^2`` with ``r_hat(k+1) = E[P(k)
-  T]`` predicted by the human RTPM ``T`` from the robot's own reward bin at ``k`` (eq. 3.13,
-  one step);
-- 2013 variant, eq. 3.1: ``sum_i p(i) log(p(i) / q(i))`` with ``p`` the mean human reward
-  profile and ``q`` the robot's, each normalised to sum 1 over the motion's samples (read as
-  distributions over time; eq. 3.1's double sum ``sum_k sum_i`` has one free index too many,
-  we sum once over the samples ``i``). The human profile is put on the robot's samples by
-  normalised time ``t / T``. ``1e-9`` is added to both before normalising;
-- innovation, eq. 3.16: ``sum_{k=1}^{N} exp(-mu (r'(k) - r(k)))``, ``r`` the imitation's
-  reward, ``r'`` the candidate's; ``mu = 10`` by default (the thesis gives none: a sample 0.1
-  worse than the imitation costs e times a neutral one);
-- combined, eq. 3.18: ``(1 - rho) sum (r_hat - r)^2 + rho sum 1 / r``, ``1 / r`` taken as
-  ``1 / max(r, 1e-3)`` (the reward can reach 0).
-
-Constraints (eq. 3.15, 3.17, 3.19: "theta_min <= theta <= theta_max, theta the ZMP, torque or
-joint position")
---------------------------------------------------------------------------------------------
-- ``"ZMP inside the sole after seat-off"``: the simulated ZMP within HOAP-3's sole (40 mm
-  behind to 68 mm ahead of the ankle, the thesis' 0-108 mm from the heel) for ``t >=
-  constraint_start`` (default: the via-point time);
-- ``"|torque| <= 9 N m after seat-off"``: every joint's ``|tau|`` (eq. 2.34 reading) at most
-  9 N m over the same samples;
-- ``"joint limits along the motion"``: the knee (``q1 - q2``), hip pitch (``q2``), ankle
-  pitch (``-q1``) and waist (``q3``) within the manual's limits (1 degree inside; see
-  ``robot.joints`` and ``robot.hoap3.sagittal_posture``) at every sample, both of the
-  simulated motion and of the commanded spline (which the contact simulation tracks);
-- the via point itself within those limits: its box as bounding-box constraints, the knee
-  row as a ``LinearConstraint``.
-
-Robust constraints over several 3-link models (``RobotStandup.constraint_models``)
----------------------------------------------------------------------------------
-Eq. 3.15 / 3.17 / 3.19 bound the ZMP, torque and joints of the motion simulated on *the*
-robot model of algorithm 2 (step 8: "simulate system using Kp, Kd"). The thesis has one model
-(table 3.1, identified in 3.4.1 on the real HOAP-3); a simulated HOAP-3 has its own (the same
-identification applied to it, `hoap_drake.scenarios.stand_up.identify_simulated_hoap3`), and a
-motion feasible on one may not be on the other. With ``constraint_models`` the candidate is
-simulated (algorithm 2 step 8, algorithm 3 step 6) on ``params`` *and* on every further model,
-and each constraint holds on all of them at once (its worst case over the models: the least
-ZMP, the greatest ZMP, torque and joint angle). The cost, the reward imitated (eq. 3.14) or
-improved (eq. 3.16), is still that of ``params``'s motion alone. Every model's batch is one
-vectorised ``simulate_pd`` call, so the fitness stays vectorised over the population.
-
-``RobotStandup.zmp_margin`` (m, default 0) shrinks the ZMP constraint's sole by the margin on
-both edges (``zmp_bounds``): eq. 3.15's ``theta_min + margin <= theta <= theta_max - margin``.
-The reward spec keeps the whole sole.
-
-Search box of the via point: the joint limits, intersected with the range spanned by the
-seated and standing angles widened by ``RobotStandup.via_margin`` (30 degrees) on each side.
-Most of the joint-limit box alone (e.g. a thigh tilted 60 degrees forward) are motions in which
-the chain falls and the simulation diverges; the margin keeps DE's population on stand-ups.
-
-Why ZMP and torque only after seat-off: the chair is not modelled (as in the thesis, 3.4.1),
-so while the robot still sits, the free chain's ZMP and torques are not the robot's. The
-seated posture of the real recording (27.5, -53.3, 11.5 degrees) needs a static knee
-generalised force of 9.01 N m in the table 3.1 model, and 9.9 N m at the PD's static
-equilibrium: a torque limit from t = 0 would leave no feasible candidate at all. The thesis'
-ZMP, too, starts outside the foot in every figure (3.4, 3.5, 3.13). We take the via-point
-time as the seat-off: by then the chain must carry itself.
+Derivations and findings: docs/chapter3.md#stand-up-programs
 """
 
 from __future__ import annotations

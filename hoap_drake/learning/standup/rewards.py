@@ -1,47 +1,11 @@
 """Reward functions of stability and effort (thesis 3.4.3, eq. 3.23-3.29).
 
-A 3-link chain's ZMP and its three joint torques are each mapped to [0, 1] by a reward function
-with a lower limit, an upper limit and a median (the attractor: the middle of the foot for the
-ZMP, zero torque for the effort); the total reward is eq. 3.26,
+``polynomial_reward`` / ``gaussian_reward`` of one input (``RewardRange``), ``zmp_weight``,
+``RewardSpec`` and ``reward_profile(spec, t, zmp, tau)`` (eq. 3.26: ``r = (w_zmp r_zmp +
+w_tau r_tau) / 2``), ``hoap3_reward_spec``; ``READINGS``: the thesis' printed eq. 3.24 and
+its symmetric reading.
 
-    r(t) = (w_zmp(t) r_zmp(t) + w_tau(t) r_tau(t)) / 2,
-
-with ``r_tau`` the mean of the three joint rewards. Weights: eq. 3.27-3.29, ``w_zmp`` a cubic
-from 0 at the start to 1 at ``T = t_max`` (``w_zmp = 3 (t/T)^2 - 2 (t/T)^3``) and ``w_tau = 1``
-(``weights="cubic"``, fig. 3.8 and 3.11a); or ``w_zmp = w_tau = 1`` (``weights="equal"``,
-fig. 3.11b, used with the gaussian-like function).
-
-The polynomial reward (eq. 3.23-3.24) and which reading we use
----------------------------------------------------------------
-Eq. 3.24 fixes the quartic by ``f(min) = f(max) = 0``, ``f(med) = 1`` and ``f(med/2) =
-f(3 med/4) = 0.8``. Two slips:
-
-1. With a zero median (the torque reward, centred on zero torque) ``med/2 = 3med/4 = med``
-   and the system is singular. ``thesis-map.md`` reads the points as 1/2 and 3/4 *of the way
-   from the minimum to the median* (equal to the printed form when the minimum is 0, as for
-   the ZMP, 0 to 108 mm). That is ``reading="printed"`` here.
-2. Even so, that quartic is not "centred in theta_med" (the thesis' words) and is not a
-   reward in [0, 1]: both 0.8-points lie left of the median, and the curve through them
-   overshoots to **1.81 at 79 % of the range** (in the normalised variable ``u = (x - min) /
-   (max - min)``: points u = 0, 0.25, 0.375, 0.5, 1; tested). A reward of 1.81 near the toe
-   contradicts 3.4.4 (the median is the attractor) and the gaussian-like function "whose
-   maximum is one" it is compared with.
-
-The reading we use by default (``reading="symmetric"``): the 0.8-points lie *half-way between
-the median and each limit*, i.e. the printed ``3 theta_med / 4`` read as ``3 theta_med / 2``
-(with ``theta_min = 0`` and ``theta_max = 2 theta_med``, ``theta_med / 2`` and ``3
-theta_med / 2`` are exactly those two points). For a median in the middle of the range this
-is the even quartic ``1 - (11/15) y^2 - (4/15) y^4`` in ``y = (x - med) / ((max - min) / 2)``:
-1 at the median, 0.8 half-way, 0 at the limits, monotone on each side, in [0, 1] (tested).
-It needs no special case for a zero median.
-
-Values outside ``[min, max]`` get zero reward (the thesis: "values outside the limits have zero
-reward"); the gaussian-like function (eq. 3.25) ``exp(-36 (x - med)^2 / (2 (max - min)^2))``
-is used as printed (it is 0.011 at the limits) and is not clipped.
-
-Units: any, as long as the limits share them; the ZMP is given in m from the ankle everywhere in
-this package (HOAP-3's sole: 40 mm behind to 68 mm ahead of the ankle, i.e. the thesis' 0 to 108
-mm from the heel), torques in N m (the eq. 2.34 reading; HOAP-3: +-9 N m).
+Derivations and findings: docs/chapter3.md#rewards
 """
 
 from __future__ import annotations

@@ -1,28 +1,10 @@
 """Reward Transition Probability Matrix (thesis 3.2.2, algorithm 1, eq. 3.5-3.13, 3.30-3.31).
 
-Algorithm 1: divide the reward's possible range (``[0, 1]`` for eq. 3.26) into ``N`` equal bins;
-for every trial and every sample, find the reward's bin ``B(k)`` and count the transition
-``T[B(k-1), B(k)] += 1``; normalise each *row* to sum 1 (step 12; eq. 3.6 prints the sum over
-the wrong index, see thesis-map "Known slips"). Rows of bins no trial visited are empty; we
-make them self-loops (``T[i, i] = 1``: a reward level never seen in the demonstrations is
-predicted to persist), so ``T`` is always a stochastic matrix and a prediction never loses
-probability mass.
+``transition_matrix(profiles)`` (algorithm 1), ``predict_distribution`` /
+``expected_next_reward`` / ``predict_reward`` (eq. 3.10-3.13), ``rtpm_error`` (eq.
+3.30-3.31); ``reward_bins``, ``bin_index``.
 
-Bins: ``DEFAULT_BINS = 35``. The thesis does not print ``N``, but eq. 3.31 says ``P_e = e
-P(s = s_i)`` with ``P(s = s_i) = 1/35`` "for this RTPM", and ``0.0395 / 35 = 0.1128 %``, its
-printed ``P_e``: a 35-state chain. (For the two human groups it prints ``e = 0.0264``,
-``P_e = 0.0694 %``; ``0.0264 / 35 = 0.0754 %``, so one of those two numbers is a slip: the
-ratio is 1/38.)
-
-Prediction (eq. 3.10-3.13): ``P(k + n) = P(k) T^n`` with ``P(k)`` the one-hot distribution of the
-reward's bin at step ``k``, and the predicted reward the expected value over bin centres,
-``r_hat(k + n) = P(k) T^n c``. The imitation fitness (eq. 3.14) uses ``n = 1`` from the
-robot's own reward at ``k``: ``r_hat(k + 1) = (T c)[B(k)]``.
-
-Comparison (eq. 3.30-3.31): eq. 3.30 prints ``e = sqrt((T_h(i, j) - T_r(i, j))^2)`` and calls it
-the mean square error; we read it as the root mean square over all ``N^2`` cells, ``e =
-sqrt(mean_ij (T1 - T2)^2)``, and ``P_e = e / N`` (``P(s = s_i) = 1/N``, uniform), reported in
-percent by the callers.
+Derivations and findings: docs/chapter3.md#rtpm
 """
 
 from __future__ import annotations

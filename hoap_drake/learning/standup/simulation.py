@@ -1,49 +1,11 @@
 """The robot's stand-up trajectory and its PD simulation, vectorised over a DE population.
 
-Thesis 3.4.2 and algorithm 2, steps 6-10: a cubic spline through the seated posture, one via
-point and the standing posture (absolute 3-link angles), tracked by the triple pendulum under a
-PD controller; the ZMP (eq. 2.55) and the torques (eq. 2.34) of the simulated motion feed the
-reward.
+Thesis 3.4.2, algorithm 2 steps 6-10: ``standup_spline`` (seated -> via point -> standing,
+``StandupTiming``), ``simulate_pd`` (the triple pendulum under PD, ``PdGains``, batched) ->
+``SimulatedMotion`` with its ZMP (eq. 2.55) and torques (eq. 2.34); ``simulate_with_drake``
+checks it against Drake's own simulation; ``pd_static_equilibrium``, ``inverse_dynamics``.
 
-Trajectory (``standup_spline``)
--------------------------------
-Knots ``(0, q_seated)``, ``(t_via, q_via)``, ``(t_rise, q_standing)``; the clamped cubic spline
-(zero velocity at both ends, continuous acceleration at the via point; the same curve as Drake's
-``PiecewisePolynomial.CubicWithContinuousSecondDerivatives`` with zero end slopes, checked in the
-tests), then the standing posture held until ``t_end``. With the middle velocity ``v_m`` fixed
-by continuity of acceleration,
-
-    v_m = (6 (q_f - q_m) / h2^2 + 6 (q_m - q_0) / h1^2) / (4 / h1 + 4 / h2),
-
-each segment is the cubic Hermite curve between its end positions and velocities.
-
-PD and the initial state
-------------------------
-``tau = Kp (q_d - q) + Kd (qd_d - qd)`` per absolute link angle, in the generalised-force
-reading of eq. 2.34 that ``TriplePendulumPlant`` takes (the thesis' "simulate system using Kp,
-Kd", no feed-forward). The thesis gives no gains; ``DEFAULT_KP = (100, 100, 50)`` N m/rad keep
-the seated sag under 6 degrees (knee: about 9.6 N m / 100), and ``DEFAULT_KD = (5, 5, 5)`` N m
-s/rad (HOAP-3's own leg kd, ``robot.joints``) damp every closed-loop mode with a ratio of at
-least 0.4 at the seated, middle and standing postures. The damping is also what bounds the
-step: the light shank (m1 = 0.5 kg) makes one mode stiff and overdamped, ``lambda ~ -Kd /
-I_eff``, worst with straight knees (-1111 /s at q = 0 with kd = 10, beyond RK4's reach at 5
-ms); with kd = 5 the worst over the via-point search box is -554 /s and RK4's amplification at
-``dt = 5 ms`` stays below 0.98 everywhere in that box (checked in the tests). The chain starts at rest in the PD's *static
-equilibrium* for the seated target, ``Kp (q_seated - q) = G(q)`` (solved by Newton's method):
-the chair is not modelled, so the chain starts holding its static torques, the thesis'
-"continuous boundary conditions (starting from static torques needed to keep balance)".
-
-Integration
------------
-Classical fixed-step Runge-Kutta 4 on the state ``(q, qd)`` of all candidates at once, with the
-3x3 mass matrix solved in closed form (cofactors) elementwise over the population; the desired
-trajectory is evaluated at the half steps in one pass before the loop. Outputs ``q, qd, qdd``
-and the PD torque every ``output_every`` steps. The check against Drake (``simulate_with_drake``:
-``TriplePendulumPlant`` + ``PidController`` + ``TrajectorySource`` in a Diagram, Drake's
-error-controlled RK5 at 1e-12) agrees to 1e-6 in the states at ``dt = 1 ms`` (tests). The DE
-fitness uses ``dt = 5 ms`` for speed; its own discretisation error against Drake is measured in
-the tests too (angles within 1e-6 rad, velocities within about 1e-4 rad/s, the largest with
-nearly straight knees, where the stiff mode sits).
+Derivations and findings: docs/chapter3.md#stand-up-simulation
 """
 
 from __future__ import annotations

@@ -1,35 +1,11 @@
 """Chapter 3 end to end: human template -> imitation -> innovation -> hypothesis test; and the
 robot's stand-up trajectories for the contact simulation.
 
-``learn_standup(demos)`` runs, in order (thesis fig. 3.1, algorithms 1-3):
+``learn_standup(demos, LearnConfig(...))`` -> ``LearnResult`` (thesis fig. 3.1, algorithms
+1-3); ``solve_imitation``, ``solve_innovation``, ``hypothesis_test``, ``motion_metrics``;
+``standup_trajectories(learned)`` the joint trajectories the ``stand_up`` scenario plays.
 
-1. the human template (``template.human_template``): rewards of every demonstration and the
-   RTPMs (polynomial + cubic weights, and gaussian + equal weights);
-2. imitation (eq. 3.14) by DE over the via point (``problems.imitation_program``), optionally
-   refined by SNOPT from the DE answer (``optim.refine_with_nlp``; reported, and used only if
-   it is feasible and cheaper);
-3. innovation (eq. 3.16) by DE over ``Delta q`` around the imitation's via point, the
-   imitation itself in the initial population (``Delta q = 0`` is feasible);
-4. the 2013 KL variant (eq. 3.1) and the combined form (eq. 3.18, ``rho``);
-5. the hypothesis test (3.5.4): ``hypothesis_runs`` robot stand-ups (imitation, with seated
-   and standing postures drawn within +-``posture_spread_deg`` of the nominal ones), their
-   RTPM against the human one, and the two human groups' RTPMs, as ``(e, P_e)``.
-
-For the contact simulation
---------------------------
-``standup_trajectories(...)`` returns the robot's stand-up trajectories as sampled absolute
-3-link angles::
-
-    {"imitation": (t, q), "innovation": (t, q)}     t (K,) s, q (K, 3) rad
-
-in the convention of ``hoap_drake.robot.reduced`` (absolute link angles from the vertical,
-positive forward: q1 shank, q2 thigh, q3 trunk) and ``hoap_drake.robot.hoap3.sagittal_posture``
-(hip pitch = q2, knee = q1 - q2, ankle pitch = -q1, waist = q3, both legs). ``t`` runs from 0
-to ``timing.t_end`` (3 s): the commanded cubic spline from ``posture("seated")`` through the
-learned via point to ``posture("standing")`` at ``t_rise`` (2 s), then held. ``which=
-"simulated"`` gives the triple pendulum's PD-tracked motion instead of the command. The
-commanded spline stays inside HOAP-3's joint limits (a constraint of the programs), so every
-sample can be passed to ``sagittal_posture`` and ``complete_posture``.
+Derivations and findings: docs/chapter3.md#chapter-3-end-to-end
 """
 
 from __future__ import annotations

@@ -23,7 +23,12 @@ from hoap_drake.learning.demos.demonstrations import (
     Participant,
     normalise_time,
 )
-from hoap_drake.learning.standup.rewards import RewardProfile, RewardRange, RewardSpec, reward_profile
+from hoap_drake.learning.standup.rewards import (
+    RewardProfile,
+    RewardRange,
+    RewardSpec,
+    reward_profile,
+)
 from hoap_drake.learning.standup.rtpm import DEFAULT_BINS, rtpm_error, transition_matrix
 
 __all__ = ["THESIS_GROUPS", "HumanTemplate", "human_template", "group_comparison",

@@ -1,4 +1,5 @@
-"""Sequential imitation / innovation of the door task (door_learning) on a small human fixture."""
+"""Sequential imitation / innovation of the door task (door.search, door.learn) on a small
+human fixture."""
 
 import dataclasses
 import math

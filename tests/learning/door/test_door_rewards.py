@@ -1,4 +1,4 @@
-"""Door rewards (thesis eq. 4.13-4.22) and the readings documented in door_rewards."""
+"""Door rewards (thesis eq. 4.13-4.22) and the readings documented in docs/chapter4.md."""
 
 import math
 

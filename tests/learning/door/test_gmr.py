@@ -26,7 +26,7 @@ def _random_model(rng, K=3, d=2):
 
 def _approach_trials(seed, n_trials=12, n=90, noise=0.002):
     """Test-own synthetic 'approach': the COM walks ~2 m towards the door along a bent path and
-    turns; the hand rides along. xi has the 6 door_plan columns, frame D."""
+    turns; the hand rides along. xi has the 6 door.plan columns, frame D."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n_trials):
