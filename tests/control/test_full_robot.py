@@ -12,6 +12,7 @@ from hoap_drake.control.scheduling import Schedule
 from hoap_drake.errors import ConfigError
 from hoap_drake.robot.hoap3 import actuated_joints
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM
+from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 
 KNOTS = np.radians([[27.54, -53.32, 11.52], [32.35, -40.52, 27.13], [32.38, -28.6, 23.02],
                     [27.68, -17.6, -0.68]])
@@ -19,7 +20,7 @@ KNOTS = np.radians([[27.54, -53.32, 11.52], [32.35, -40.52, 27.13], [32.38, -28.
 
 @pytest.fixture(scope="module")
 def scenario():
-    return fr.full_robot_scenario(fr.FullRobotConfig())
+    return load_scenario(shipped_scenarios()[fr.FullRobotConfig().scenario])
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ from pydrake.common.schema import Transform
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import AddModel, AddWeld, ModelDirective
 
-from hoap_drake.perception import scenario as perception
-from hoap_drake.scenarios.config import SIMS_DIR
+from hoap_drake.scenarios import perception
+from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
 
 SHIPPED = SIMS_DIR / "perception.yaml"
 
@@ -42,9 +42,9 @@ LAYOUTS = {
 
 def layout_scenario(placements: dict, frames: int = 3):
     """The shipped scenario with only the room, the door and the given obstacles."""
-    s = perception.load(SHIPPED)
+    s = load_scenario(SHIPPED)
     keep = []
-    obstacle_names = set(perception.load(SHIPPED).obstacles)
+    obstacle_names = set(load_scenario(SHIPPED).task.obstacles)
     skip = False
     for d in s.directives:
         if d.add_model is not None:
@@ -60,8 +60,8 @@ def layout_scenario(placements: dict, frames: int = 3):
         keep.append(ModelDirective(add_weld=AddWeld(
             parent="world", child=f"{name}::{LINKS.get(model, 'body')}", X_PC=Transform(X))))
     s.directives = keep
-    s.obstacles = list(placements)
-    s.simulation_duration = (frames - 1) / s.camera.fps
+    s.task.obstacles = list(placements)
+    s.simulation_duration = (frames - 1) / s.task.camera.fps
     s.record = False
     return s
 
@@ -74,8 +74,8 @@ def perceive(name_or_placements, frames: int = 3):
     key = (str(name_or_placements), frames)
     if key not in _cache:
         if name_or_placements == "shipped":
-            s = perception.load(SHIPPED)
-            s.simulation_duration = (frames - 1) / s.camera.fps
+            s = load_scenario(SHIPPED)
+            s.simulation_duration = (frames - 1) / s.task.camera.fps
             s.record = False
         else:
             placements = LAYOUTS.get(name_or_placements, name_or_placements)

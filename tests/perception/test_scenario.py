@@ -7,48 +7,48 @@ import numpy as np
 import pytest
 
 from hoap_drake import cli
+from hoap_drake.cli import perception as commands
 from hoap_drake.errors import ConfigError, DataError
-from hoap_drake.perception import commands
-from hoap_drake.perception import scenario as perception
 from hoap_drake.perception.environment import load_environment
 from hoap_drake.planning.rrt import PlanningError
-from hoap_drake.scenarios.config import SIMS_DIR
-from hoap_drake.scenarios.kinds import kind_module, scenario_kind
+from hoap_drake.scenarios import perception
+from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
+from hoap_drake.scenarios.runner import run_scenario
 
 SHIPPED = SIMS_DIR / "perception.yaml"
 TEXT = SHIPPED.read_text()
 
 
-def test_shipped_file_loads_as_its_kind():
-    assert scenario_kind(SHIPPED) == "perception"
-    module = kind_module("perception")
-    s = module.load(SHIPPED)
-    assert s.camera.width == 640 and s.camera.height == 480 and s.camera.fps == 30
-    assert "RRT-Connect" in module.describe(s)
-    assert len(s.obstacles) == 6
+def test_shipped_file_loads_as_its_task():
+    s = load_scenario(SHIPPED)
+    assert isinstance(s.task, perception.PerceptionTask)
+    c = s.task.camera
+    assert c.width == 640 and c.height == 480 and c.fps == 30
+    assert "RRT-Connect" in perception.describe(s)
+    assert len(s.task.obstacles) == 6
 
 
 @pytest.mark.parametrize("old, new, match", [
     ("record: true", "record: true\nbogus: 1", r"line \d+: .*bogus"),
-    ("  voxel_size: 0.03", "  voxel_size: 0.5", r"voxel_size 0.5 m is outside"),
-    ("obstacles: [chair,", "obstacles: [sofa,", r"obstacles names 'sofa', which no directive adds"),
-    ("  depth: true", "  depth: false", r"camera.depth must be true"),
-    ("  start_xy: [-0.77, -0.45]", "  start_xy: [-0.77]", r"planner.start_xy must be \[x, y\]"),
-    ("  sigma_far: 0.04", "  sigma_far: -1", r"noise.sigma_far must be a finite number >= 0"),
+    ("    voxel_size: 0.03", "    voxel_size: 0.5", r"voxel_size 0.5 m is outside"),
+    ("  obstacles: [chair,", "  obstacles: [sofa,", r"obstacles names 'sofa', which no directive adds"),
+    ("    depth: true", "    depth: false", r"camera.depth must be true"),
+    ("    start_xy: [-0.77, -0.45]", "    start_xy: [-0.77]", r"planner.start_xy must be \[x, y\]"),
+    ("    sigma_far: 0.04", "    sigma_far: -1", r"noise.sigma_far must be a finite number >= 0"),
 ])
 def test_bad_files_name_the_field(tmp_path, old, new, match):
     assert old in TEXT, old
     path = tmp_path / "bad.yaml"
     path.write_text(TEXT.replace(old, new))
     with pytest.raises(ConfigError, match=match):
-        perception.load(path)
+        load_scenario(path)
 
 
 def test_a_start_inside_an_obstacle_fails_the_run_with_a_reason(tmp_path):
     path = tmp_path / "blocked.yaml"
-    path.write_text(TEXT.replace("  start_xy: [-0.77, -0.45]", "  start_xy: [-0.15, -0.05]")
+    path.write_text(TEXT.replace("    start_xy: [-0.77, -0.45]", "    start_xy: [-0.15, -0.05]")
                     .replace("simulation_duration: 0.2", "simulation_duration: 0.0"))
-    summary = perception.run(perception.load(path), "blocked", tmp_path / "out", record=False)
+    summary = run_scenario(load_scenario(path), "blocked", tmp_path / "out", record=False)
     assert not summary["success"]
     assert "start (-0.150, -0.050) lies inside obstacle obstacle_1" in summary["failure"]
 
@@ -99,7 +99,7 @@ def test_run_writes_everything_and_meets_the_targets(tmp_path):
 
 def test_the_cli_reports_a_bad_perception_file_on_one_line(tmp_path, capsys):
     path = tmp_path / "bad.yaml"
-    path.write_text(TEXT.replace("  voxel_size: 0.03", "  voxel_size: -1"))
+    path.write_text(TEXT.replace("    voxel_size: 0.03", "    voxel_size: -1"))
     assert cli.main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("hoap-drake: error:") and "voxel_size" in err and "\n" not in err

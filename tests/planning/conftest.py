@@ -4,14 +4,14 @@ import dataclasses
 
 import pytest
 
-from hoap_drake.perception import scenario as perception
-from hoap_drake.scenarios.config import SIMS_DIR
+from hoap_drake.scenarios import perception
+from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
 
 
 @pytest.fixture(scope="session")
 def shipped():
     """(scenario, perceived environment of one frame, environment of the true boxes)."""
-    s = perception.load(SIMS_DIR / "perception.yaml")
+    s = load_scenario(SIMS_DIR / "perception.yaml")
     s.simulation_duration = 0.0
     s.record = False
     h, root, truth = perception.simulate_frames(s)

@@ -15,7 +15,7 @@ from hoap_drake.walking.footsteps import GaitConfig, plan_along_path
 
 
 def _query(s):
-    p = s.planner
+    p = s.task.planner
     return dict(robot_radius=p.robot_radius, margin=p.margin, max_iterations=p.max_iterations,
                 config=p.path)
 
@@ -23,7 +23,7 @@ def _query(s):
 @pytest.mark.parametrize("seed", range(4))
 def test_path_in_the_shipped_room(shipped, seed):
     s, perceived, true_env = shipped
-    p = s.planner
+    p = s.task.planner
     r = plan_com_path_detailed(perceived, p.start_xy, p.goal_xy, seed=seed, **_query(s))
     R = p.robot_radius + p.margin
     assert np.allclose(r.path[0], p.start_xy) and np.allclose(r.path[-1], p.goal_xy)
@@ -46,7 +46,7 @@ def test_path_in_the_shipped_room(shipped, seed):
 
 def test_same_seed_same_path(shipped):
     s, perceived, _ = shipped
-    p = s.planner
+    p = s.task.planner
     a = plan_com_path(perceived, p.start_xy, p.goal_xy, seed=3, **_query(s))
     b = plan_com_path(perceived, p.start_xy, p.goal_xy, seed=3, **_query(s))
     assert np.array_equal(a, b)
@@ -54,7 +54,7 @@ def test_same_seed_same_path(shipped):
 
 def test_no_rounding_leaves_the_shortcut_corners(shipped):
     s, perceived, _ = shipped
-    p = s.planner
+    p = s.task.planner
     r = plan_com_path_detailed(perceived, p.start_xy, p.goal_xy, seed=0,
                                robot_radius=p.robot_radius, margin=p.margin,
                                config=PathConfig(corner_radius=0.0))
@@ -67,7 +67,7 @@ def test_ompl_rrtconnect_solves_the_same_queries(shipped):
     from hoap_drake.planning.ompl_check import ompl_plan
 
     s, perceived, _ = shipped
-    p = s.planner
+    p = s.task.planner
     space = free_space(perceived, p.robot_radius, p.margin)
     queries = [(p.start_xy, p.goal_xy), ((-0.5, 0.9), (1.1, -0.9)), ((1.2, -1.0), (-0.6, 0.8))]
     for k, (start, goal) in enumerate(queries):

@@ -1,12 +1,25 @@
 """Bad scenario files and bad CLI input get a one-line error naming what and where."""
 
+import re
+
 import pytest
 
 from hoap_drake import cli
 from hoap_drake.errors import ConfigError
+from pydrake.common.yaml import yaml_load_typed
+
 from hoap_drake.robot.recording import shared_standup_dir
-from hoap_drake.scenarios.config import load_scenario, resolve_scenario, shipped_scenarios
-from hoap_drake.scenarios.kinds import ROBOT, kind_module, scenario_kind
+from hoap_drake.scenarios.config import (
+    apply_overrides,
+    dump_scenario,
+    load_scenario,
+    load_typed_file,
+    resolve_scenario,
+    Scenario,
+    shipped_scenarios,
+    validate_scenario,
+)
+from hoap_drake.scenarios.tasks import task_module
 
 STANDING = shipped_scenarios()["standing"].read_text()
 
@@ -25,15 +38,49 @@ def _replace(old, new):
 @pytest.mark.parametrize("name", sorted(shipped_scenarios()))
 def test_every_shipped_scenario_loads(name):
     path = shipped_scenarios()[name]
-    kind = scenario_kind(path)
-    if kind != ROBOT:
-        module = kind_module(kind)
-        assert module.describe(module.load(path))
-        return
     if name == "stand_up" and not (shared_standup_dir() / "levantate_sinRs.csv").is_file():
         pytest.skip(f"the real stand-up recording is not in {shared_standup_dir()}")
     scenario = load_scenario(path)
     assert scenario.description
+    assert task_module(scenario.task).describe(scenario) == scenario.description
+    # The typed dump loads back to the same scenario.
+    again = yaml_load_typed(schema=Scenario, data=dump_scenario(scenario), defaults=Scenario())
+    assert dump_scenario(again) == dump_scenario(scenario)
+
+
+@pytest.mark.parametrize("key, change", [
+    ("walk", "move the `walk:` section under `task: !WalkTask`"),
+    ("kind", "replace `kind: NAME`"),
+    ("motion", "move the `motion:` keyframes under `task: !PostureTask`"),
+])
+def test_an_old_style_file_says_what_to_change(tmp_path, key, change):
+    text = STANDING.replace("task: !PostureTask {}\n", "") + f"{key}: {{}}\n"
+    with pytest.raises(ConfigError, match=r"bad.yaml, line \d+: old scenario format: "
+                       + re.escape(change)):
+        load_scenario(_write(tmp_path, text))
+
+
+def test_an_unknown_task_tag_names_the_tag(tmp_path):
+    path = _write(tmp_path, _replace("task: !PostureTask {}", "task: !DanceTask {}"))
+    with pytest.raises(ConfigError, match="DanceTask"):
+        load_scenario(path)
+
+
+def test_overrides_are_typed_like_the_file():
+    scenario = load_typed_file(shipped_scenarios()["walk"], Scenario)
+    out = apply_overrides(scenario, ["task.gait.step_length=0.05", "random_seed=3",
+                                     "robot.initial_xy=[0.1, 0.2]"])
+    assert out.task.gait.step_length == 0.05 and out.random_seed == 3
+    assert out.robot.initial_xy == [0.1, 0.2]
+    assert out.task.gait.step_time == scenario.task.gait.step_time  # the rest kept
+    assert scenario.task.gait.step_length == 0.04  # the input is not changed
+    for bad, message in [("task.gait.step_length=long", "could not convert"),
+                         ("task.gait.stride=0.05", "stride"),
+                         ("random_seed", "expected FIELD=VALUE")]:
+        with pytest.raises(ConfigError, match=message):
+            apply_overrides(scenario, [bad])
+    with pytest.raises(ConfigError, match="step_length"):
+        validate_scenario(apply_overrides(scenario, ["task.gait.step_length=0.3"]), "--set")
 
 
 def test_unknown_key_names_the_key_and_the_line(tmp_path):
@@ -69,13 +116,14 @@ def test_unknown_posture(tmp_path):
 
 
 def test_motion_with_unknown_joint_or_angle_outside_limits(tmp_path):
-    bad_joint = STANDING + "motion:\n- time: 1.0\n  offsets: {RLEG_JOINT9: 0.1}\n"
+    base = STANDING.replace("task: !PostureTask {}\n", "task: !PostureTask\n")
+    bad_joint = base + "  motion:\n  - time: 1.0\n    offsets: {RLEG_JOINT9: 0.1}\n"
     with pytest.raises(ConfigError, match=r"motion\[0\].offsets names unknown joint 'RLEG_JOINT9'"):
         load_scenario(_write(tmp_path, bad_joint))
-    too_far = STANDING + "motion:\n- time: 1.0\n  offsets: {RLEG_JOINT2: 1.0}\n"
+    too_far = base + "  motion:\n  - time: 1.0\n    offsets: {RLEG_JOINT2: 1.0}\n"
     with pytest.raises(ConfigError, match=r"motion\[0\]: joint RLEG_JOINT2 angle 57.30 deg is outside"):
         load_scenario(_write(tmp_path, too_far))
-    backwards = STANDING + "motion:\n- time: 2.0\n  offsets: {}\n- time: 1.0\n  offsets: {}\n"
+    backwards = base + "  motion:\n  - time: 2.0\n    offsets: {}\n  - time: 1.0\n    offsets: {}\n"
     with pytest.raises(ConfigError, match=r"motion\[1\].time 1.0 must be later"):
         load_scenario(_write(tmp_path, backwards))
 
@@ -88,7 +136,7 @@ def test_robot_model_must_be_added_by_a_directive(tmp_path):
 
 def test_nonpositive_duration(tmp_path):
     path = _write(tmp_path, _replace("simulation_duration: 5.0", "simulation_duration: -1"))
-    with pytest.raises(ConfigError, match="simulation_duration must be a positive"):
+    with pytest.raises(ConfigError, match="simulation_duration must be a number of seconds > 0"):
         load_scenario(path)
 
 
@@ -108,7 +156,9 @@ def test_cli_prints_one_line_and_exits_nonzero(tmp_path, capsys):
     assert cli.main(["run", "standin"]) == 2
     assert "unknown scenario" in capsys.readouterr().err
     assert cli.main(["run", "standing", "--duration", "-2", "--no-record"]) == 2
-    assert "--duration must be positive" in capsys.readouterr().err
+    assert "simulation_duration must be a number of seconds > 0, got -2.0" in capsys.readouterr().err
+    assert cli.main(["run", "standing", "--set", "task.motion=3", "--no-record"]) == 2
+    assert "--set 'task.motion=3'" in capsys.readouterr().err
 
 
 def test_cli_run_writes_the_outputs(tmp_path, capsys):
@@ -142,5 +192,5 @@ def test_walk_shorter_than_its_plan(tmp_path):
 
 def test_walk_unknown_planner_method(tmp_path):
     path = _write(tmp_path, WALK.replace("    method: preview", "    method: kajita"))
-    with pytest.raises(ConfigError, match="walk.planner.method 'kajita' must be"):
+    with pytest.raises(ConfigError, match="task.planner.method 'kajita' must be"):
         load_scenario(path)

@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 from hoap_drake.errors import ConfigError
-from hoap_drake.learning.door_learning import DoorLearnConfig
-from hoap_drake.learning.door_robot import robot_body, robot_door
-from hoap_drake.learning.door_plan import BEHAVIOURS
-from hoap_drake.learning.door_rewards import door_angle_from_hand
+from hoap_drake.learning.door.config import DoorLearnConfig
+from hoap_drake.learning.door.robot import robot_body, robot_door
+from hoap_drake.learning.door.plan import BEHAVIOURS
+from hoap_drake.learning.door.rewards import door_angle_from_hand
 from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 from hoap_drake.scenarios.runner import run_scenario
 
@@ -86,13 +86,13 @@ def _door_yaml(tmp_path, **door):
 
 
 def test_bad_door_sections_are_named(tmp_path):
-    with pytest.raises(ConfigError, match="door.plan_source 'sideways'"):
+    with pytest.raises(ConfigError, match="task.plan_source 'sideways'"):
         load_scenario(_door_yaml(tmp_path, plan_source="sideways"))
-    with pytest.raises(ConfigError, match="door.plan .* is not a file"):
+    with pytest.raises(ConfigError, match="task.plan .* is not a file"):
         load_scenario(_door_yaml(tmp_path, plan='"/nonexistent/plan.json"'))
-    with pytest.raises(ConfigError, match="door.release_settle must be a positive"):
+    with pytest.raises(ConfigError, match="task.release_settle must be a positive"):
         load_scenario(_door_yaml(tmp_path, release_settle="0.0"))
-    with pytest.raises(ConfigError, match="door.pull_arm 'limp' must be 'passive' or"):
+    with pytest.raises(ConfigError, match="task.pull_arm 'limp' must be 'passive' or"):
         load_scenario(_door_yaml(tmp_path, pull_arm="limp"))
 
 
@@ -114,16 +114,15 @@ def _grasp_rig(offset):
     from pydrake.math import RigidTransform
     from pydrake.systems.framework import DiagramBuilder
 
-    from hoap_drake.mimic.arm import GRASP_POINT_H, hand_link_name
-    from hoap_drake.robot.hoap3 import BASE_BODY
+    from hoap_drake.robot.hoap3 import BASE_BODY, GRASP_POINT_H, hand_link_name
     from hoap_drake.scenarios.door import AddGraspConstraint, DoorGrasp
     from hoap_drake.scenarios.door_control import DoorTimeline
-    from hoap_drake.scenarios.posture import AddPlantFromDirectives
+    from hoap_drake.scenarios.station import AddPlantFromDirectives
 
     scenario = load_scenario(shipped_scenarios()["door"])
     ids = []
     builder = DiagramBuilder()
-    plant, _ = AddPlantFromDirectives(
+    plant, _, _ = AddPlantFromDirectives(
         builder, scenario.plant_config, scenario.directives,
         before_finalize=lambda p: ids.append(AddGraspConstraint(p, "hoap3", "door")))
     diagram = builder.Build()

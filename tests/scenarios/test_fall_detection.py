@@ -5,8 +5,8 @@ import math
 import numpy as np
 
 from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
-from hoap_drake.scenarios.posture import BuildPostureDiagram
-from hoap_drake.scenarios.runner import FallMonitor, run_scenario
+from hoap_drake.scenarios.runner import BuildScenarioDiagram, run_scenario
+from hoap_drake.scenarios.station import FallMonitor
 
 
 def test_a_fall_stops_the_run_and_says_when_and_why(tmp_path):
@@ -37,7 +37,8 @@ def test_a_tilt_beyond_the_limit_is_a_fall(tmp_path):
 
 def test_non_finite_state_is_divergence():
     scenario = load_scenario(shipped_scenarios()["standing"])
-    diagram, handles = BuildPostureDiagram(scenario)
+    handles = BuildScenarioDiagram(scenario)
+    diagram = handles.diagram
     root = diagram.CreateDefaultContext()
     plant_context = handles.plant.GetMyMutableContextFromRoot(root)
     # Drake refuses NaN through SetPositions; write the state vector directly, as a diverging

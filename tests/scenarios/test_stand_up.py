@@ -58,8 +58,8 @@ def test_cop_inside_and_torques_under_peaks_after_seat_off(stand_up):
 def test_both_learned_stand_ups_use_the_same_robust_learning_setup():
     """One learning setup for both trajectories: the identified model's reward, the constraints
     on it and on table 3.1's model at once (thesis eq. 3.15, 3.17 on both models)."""
-    im = load_scenario(shipped_scenarios()["stand_up_imitation"]).standup
-    inn = load_scenario(shipped_scenarios()["stand_up_innovation"]).standup
+    im = load_scenario(shipped_scenarios()["stand_up_imitation"]).task
+    inn = load_scenario(shipped_scenarios()["stand_up_innovation"]).task
     assert (im.trajectory, inn.trajectory) == ("imitation", "innovation")
     assert im.learning_model == inn.learning_model == "robust"
     assert im.zmp_margin == inn.zmp_margin
@@ -73,9 +73,9 @@ def test_bad_learning_setup_is_rejected(tmp_path):
 
     text = shipped_scenarios()["stand_up_innovation"].read_text()
     for field, bad, match in (("learning_model: robust", "learning_model: both",
-                               "standup.learning_model 'both' must be"),
+                               "task.learning_model 'both' must be"),
                               ("zmp_margin: 0.0", "zmp_margin: 0.06",
-                               r"standup.zmp_margin 0.06 m must lie in \[0, 0.054\)")):
+                               r"task.zmp_margin 0.06 m must lie in \[0, 0.054\)")):
         assert field in text
         path = tmp_path / "bad.yaml"
         path.write_text(text.replace(field, bad))

@@ -14,7 +14,7 @@ from hoap_drake.scenarios.runner import run_scenario
 def _run(name, tmp_path_factory, method=None):
     scenario = load_scenario(shipped_scenarios()[name])
     if method is not None:
-        scenario.walk.planner.method = method
+        scenario.task.planner.method = method
     out = tmp_path_factory.mktemp(f"{name}_{method or 'default'}")
     summary = run_scenario(scenario, name, out, record=False)
     return summary, dict(np.load(out / "logs.npz")), out

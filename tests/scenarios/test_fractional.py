@@ -1,4 +1,4 @@
-"""The `fractional` scenario kind: loading, bad files, a tiny end-to-end run, the map."""
+"""The fractional task: loading, bad files, a tiny end-to-end run, the map."""
 
 import json
 
@@ -8,23 +8,24 @@ import pytest
 from hoap_drake.control import experiment as ex
 from hoap_drake.control.parallel import ProcessMap, make_map
 from hoap_drake.errors import ConfigError
-from hoap_drake.scenarios.config import shipped_scenarios
-from hoap_drake.scenarios.kinds import kind_module, scenario_kind
+from hoap_drake.scenarios import fractional
+from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 
 SHIPPED = shipped_scenarios()["fractional"]
-KNOTS = """reference:
-  duration: 1.2
-  knot_times: [0.0, 0.4, 0.8, 1.2]
-  knots_deg: [[27.54, -53.32, 11.52], [32.35, -40.52, 27.13], [32.38, -28.6, 23.02],
-              [27.68, -17.6, -0.68]]
+KNOTS = """  reference:
+    duration: 1.2
+    knot_times: [0.0, 0.4, 0.8, 1.2]
+    knots_deg: [[27.54, -53.32, 11.52], [32.35, -40.52, 27.13], [32.38, -28.6, 23.02],
+                [27.68, -17.6, -0.68]]
 """
-TINY = """kind: fractional
-description: tiny
-""" + KNOTS + """approximation: {method: oustaloup}
-tuning: {maxiter: 2, popsize: 1}
-sweep: {enabled: true, added_mass: [0.0, 1.0], length_scale: [1.0]}
-parallel: {map: serial, workers: 1}
-full_robot: {enabled: false}
+TINY = """description: tiny
+simulation_duration: 1.2
+task: !FractionalTask
+""" + KNOTS + """  approximation: {method: oustaloup}
+  tuning: {maxiter: 2, popsize: 1}
+  sweep: {enabled: true, added_mass: [0.0, 1.0], length_scale: [1.0]}
+  parallel: {map: serial, workers: 1}
+  full_robot: {enabled: false}
 """
 
 
@@ -34,35 +35,41 @@ def _write(tmp_path, text, name="frac.yaml"):
     return path
 
 
-def test_shipped_file_is_the_fractional_kind_and_loads():
-    assert scenario_kind(SHIPPED) == "fractional"
-    module = kind_module("fractional")
-    config = module.load(SHIPPED)
+def _load(path):
+    return load_scenario(path).task
+
+
+def test_shipped_file_is_the_fractional_task_and_loads():
+    scenario = load_scenario(SHIPPED)
+    config = scenario.task
+    assert isinstance(config, fractional.FractionalTask)
+    assert scenario.simulation_duration == config.reference.duration
     assert config.tuning.maxiter == 50  # the thesis' budget
     assert config.reference.duration == 6.0 and config.reference.n_regions == 3
     assert config.load.added_mass == [1.0, 1.0, 1.0]
-    assert "PID" in module.describe(config)
+    assert "PID" in fractional.describe(scenario)
 
 
 @pytest.mark.parametrize("text, message", [
     (TINY + "bogus: 1\n", r"frac.yaml, line \d+: .*bogus"),
-    (TINY.replace("method: oustaloup", "method: crone"), r"frac.yaml: approximation.method: 'crone'"),
+    (TINY.replace("method: oustaloup", "method: crone"),
+     r"frac.yaml: task: approximation.method: 'crone'"),
     (TINY.replace("method: oustaloup", "method: oustaloup, w_lo: 5.0, w_hi: 1.0"), "w_lo < w_hi"),
-    (TINY + "schedule: {mode: sometimes}\n", "schedule.mode"),
-    (TINY + "plant: {masses: [1.0, 2.0]}\n", "masses"),
-    (TINY.replace("duration: 1.2", "duration: 1.2\n  regions: [[0, 0.4], [0.5, 1.2]]"),
+    (TINY + "  schedule: {mode: sometimes}\n", "schedule.mode"),
+    (TINY + "  plant: {masses: [1.0, 2.0]}\n", "masses"),
+    (TINY.replace("    duration: 1.2", "    duration: 1.2\n    regions: [[0, 0.4], [0.5, 1.2]]"),
      r"gap between region 0 \(ends 0.4 s\) and region 1 \(starts 0.5 s\)"),
     (TINY.replace("maxiter: 2", "maxiter: 0"), "tuning.maxiter"),
     (TINY.replace("popsize: 1}", "popsize: 1, lam_range: [0.2, 1.4]}"), "lam_range"),
-    (TINY + "time_step: 0.0\n", "time_step"),
+    (TINY + "  time_step: 0.0\n", "time_step"),
 ])
 def test_bad_files_name_the_file_and_the_field(tmp_path, text, message):
     with pytest.raises(ConfigError, match=message):
-        ex.load(_write(tmp_path, text))
+        _load(_write(tmp_path, text))
 
 
 def test_tiny_run_writes_every_output(tmp_path):
-    config = ex.load(_write(tmp_path, TINY))
+    config = _load(_write(tmp_path, TINY))
     out = tmp_path / "out"
     summary = ex.run(config, "tiny", out, seed=5, quiet=True)
     assert summary["seed"] == 5
@@ -91,8 +98,8 @@ def test_tiny_run_writes_every_output(tmp_path):
 
 
 def test_sweep_goes_through_any_map(tmp_path):
-    config = ex.load(_write(tmp_path, TINY))
-    setup = ex.prepare(config)
+    config = _load(_write(tmp_path, TINY))
+    setup = ex.prepare(config, seed=0)
     from hoap_drake.control.tuning import design_gains
 
     gains = {k: [design_gains(p, 20.0, k) for p in setup.points] for k in ex.KINDS}
@@ -125,9 +132,9 @@ def test_process_map_keeps_order():
 
 
 def test_duration_rescales_the_motion_and_its_regions(tmp_path):
-    config = ex.load(_write(tmp_path, TINY))
-    setup = ex.prepare(config, duration=3.0)
+    config = _load(_write(tmp_path, TINY))
+    setup = ex.prepare(config, seed=0, duration=3.0)
     assert setup.reference.duration == pytest.approx(3.0)
     assert setup.boundaries == pytest.approx((0.0, 1.0, 2.0, 3.0))
     with pytest.raises(ConfigError, match="duration"):
-        ex.prepare(config, duration=-1.0)
+        ex.prepare(config, seed=0, duration=-1.0)
