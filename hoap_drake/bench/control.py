@@ -1,22 +1,16 @@
-"""Benchmarks of the control package (``hoap-drake bench`` rows), medians over repeats.
+"""Chapter 5 (fractional control) benchmarks for ``hoap-drake bench``, medians over repeats.
 
-- ``fopid_step_linear_system``: one controller period of the region-1-sized PI^lambda D^mu
-  (order-8 fits of s^-0.6 and s^0.5, 3 x 3 gains: 51 states in sampled form) as the C++
-  ``LinearSystem`` of ``FractionalPidController``, in a diagram with constant inputs, us per
-  step (goal: <= 5 us);
-- ``fopid_step_python_leaf``: the same controller as ``PyFractionalPidController`` (a Python
-  LeafSystem with the same matrices); the ratio is Python / C++;
-- ``scheduled_step``: the three-region ``GainScheduledController`` (C++ region laws, Python
-  bumpless switch), us per step;
-- ``de_generation``: one DE generation of the fractional controller on one region (87
-  candidates, 2 s at 1 ms each, vectorised), s; with the ratio against evaluating the same
-  candidates one by one;
-- ``de_region_tuning``: one region's fractional DE tuning, 10 generations of 87 candidates
-  (the shipped scenario runs 50 generations for each of 6 controllers), s;
-- ``sweep_run``: one 6 s nonlinear run of the mismatch sweep (serial), s per run, and the
-  throughput of 8 runs on a 2-process pool as the ratio (runs/s pool / runs/s serial). The
-  pool's start-up (each spawned worker imports pydrake, about 2 s) is included, so the ratio
-  grows with the number of runs: the shipped 50-run sweep.
+- ``fopid_step_linear_system``: one 1 ms period of the region-sized PI^lambda D^mu (order-8 fits
+  of s^-0.6 and s^0.5, 3 x 3 gains, 51 states) as the C++ ``LinearSystem`` of
+  ``FractionalPidController``, constant inputs, us per step (goal <= 5 us);
+- ``fopid_step_python_leaf``: the same as ``PyFractionalPidController`` (a Python LeafSystem,
+  the same matrices); the ratio is Python / C++;
+- ``scheduled_step``: the three-region ``GainScheduledController`` step, us;
+- ``de_generation``: one DE generation (87 fractional candidates, 2 s at 1 ms, vectorised), s,
+  against evaluating the same candidates one by one;
+- ``de_region_tuning``: one region's fractional DE tuning, 10 generations of 87, s;
+- ``sweep_run``: one 6 s nonlinear run of the mismatch sweep (serial), s, and the throughput of
+  8 runs on a 2-process pool over serial (pool start-up included).
 """
 
 from __future__ import annotations
@@ -122,10 +116,10 @@ def _sweep_runs(n: int, workers: int) -> float:
     from hoap_drake.control.parallel import make_map
     from hoap_drake.control.tuning import design_gains
 
-    config = ex.FractionalScenario()
+    config = ex.FractionalTask()
     config.sweep.added_mass = list(np.linspace(0.0, 2.0, max(1, n // 2)))
     config.sweep.length_scale = [1.0]
-    setup = ex.prepare(config)
+    setup = ex.prepare(config, seed=0)
     gains = {kind: [design_gains(p, 20.0, kind, config.tuning) for p in setup.points]
              for kind in ex.KINDS}
     mapper = make_map("process" if workers > 1 else "serial", workers)

@@ -1,4 +1,4 @@
-"""Perception and planning benchmarks for `hoap-drake bench` (medians, SI units in the names).
+"""Chapter 6 (perception, planning) benchmarks for `hoap-drake bench` (medians, SI units).
 
 - ``perception_frame``: one noisy 640 x 480 frame of the shipped ``perception`` scenario through
   the whole front end (`PerceptionFrontEnd.process`: depth -> World points -> ... -> boxes),
@@ -19,16 +19,22 @@ import time
 
 import numpy as np
 
-from hoap_drake.scenarios.config import SIMS_DIR
+from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
+
+__all__ = ["run_benchmarks", "table_rows"]
+
+
+def _scenario():
+    return load_scenario(SIMS_DIR / "perception.yaml")
 
 
 def _frame(repeats: int) -> tuple[dict, object]:
-    from hoap_drake.perception import scenario as perception
+    from hoap_drake.scenarios.perception import simulate_frames
 
-    s = perception.load(SIMS_DIR / "perception.yaml")
+    s = _scenario()
     s.simulation_duration = 0.0
     s.record = False
-    h, root, _ = perception.simulate_frames(s)
+    h, root, _ = simulate_frames(s)
     depth = np.asarray(h.noise.get_output_port().Eval(
         h.noise.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
     X_WB = h.sensor.body_pose_in_world_output_port().Eval(h.sensor.GetMyContextFromRoot(root))
@@ -54,32 +60,31 @@ def _open3d_equivalent(h, depth, X_WB, s, repeats):
     from hoap_drake.perception.camera import depth_to_points, pixel_rays, camera_info
     from hoap_drake.perception.pipeline import crop_mask
 
-    X_WD = X_WB @ s.camera.X_BD.GetDeterministicValue()
-    lo, hi = s.pipeline.crop_box()
-    rays = pixel_rays(camera_info(s.camera))
+    task = s.task
+    X_WD = X_WB @ task.camera.X_BD.GetDeterministicValue()
+    lo, hi = task.pipeline.crop_box()
+    rays = pixel_rays(camera_info(task.camera))
     times = []
     for _ in range(max(2, repeats)):
         t = time.perf_counter()
         P = depth_to_points(depth, rays, X_WD)
         P = P[crop_mask(P, lo, hi)]
         cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(P))
-        down = cloud.voxel_down_sample(s.pipeline.voxel_size)
+        down = cloud.voxel_down_sample(task.pipeline.voxel_size)
         down.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(12))
         down.orient_normals_towards_camera_location(X_WD.translation())
         _, inliers = down.segment_plane(0.02, 3, 64)
         rest = down.select_by_index(inliers, invert=True)
-        rest.cluster_dbscan(eps=s.pipeline.cluster_tolerance, min_points=1)
+        rest.cluster_dbscan(eps=task.pipeline.cluster_tolerance, min_points=1)
         times.append((time.perf_counter() - t) * 1e3)
     return statistics.median(times)
 
 
 def _rrt(environment, repeats: int) -> dict:
-    from hoap_drake.perception import scenario as perception
     from hoap_drake.planning.com_path import free_space, plan_com_path_detailed
     from hoap_drake.planning.ompl_check import ompl_available, ompl_plan
 
-    s = perception.load(SIMS_DIR / "perception.yaml")
-    p = s.planner
+    p = _scenario().task.planner
     t = time.perf_counter()
     space = free_space(environment, p.robot_radius, p.margin, p.path.grid_resolution)
     build_ms = (time.perf_counter() - t) * 1e3

@@ -7,7 +7,7 @@
   level) by Newton / chord steps with an exact Jacobian, legs from `leg_ik`; 1e-9 m, about
   0.14 ms per sample along a trajectory.
 - `drake_ik_reference`: the same problem for Drake's ``InverseKinematics`` (SNOPT / IPOPT), a
-  check, 15-40 times slower; `bench_ik` times the routes.
+  check, 15-40 times slower; `hoap_drake.bench.walking.bench_ik` times the routes.
 
 Derivations and findings: docs/chapter2.md#whole-body-inverse-kinematics
 """
@@ -15,8 +15,6 @@ Derivations and findings: docs/chapter2.md#whole-body-inverse-kinematics
 from __future__ import annotations
 
 import math
-import statistics
-import time
 from typing import Mapping
 
 import numpy as np
@@ -37,7 +35,6 @@ __all__ = [
     "leg_hip_position",
     "WholeBodyIK",
     "drake_ik_reference",
-    "bench_ik",
     "sole_pose",
 ]
 
@@ -704,75 +701,3 @@ def drake_ik_reference(plant: MultibodyPlant, model: ModelInstanceIndex, p_WCom,
         raise DataError(f"drake_ik_reference: {solver} did not solve the COM {p_WCom.tolist()} "
                         f"problem ({result.get_solution_result()}); try another guess")
     return result.GetSolution(q)
-
-
-def bench_ik(n: int = 200, *, drake_n: int = 10, seed: int = 0) -> dict:
-    """Cost per sample (median over samples, s) of the IK routes on a walking-like COM sway.
-
-    The COM sways 3 cm sideways and 1 cm fore-aft over the two flat soles (n samples, plus
-    0.1 mm of noise); every route solves the same samples.
-
-    - ``leg_ik_s``: one `leg_ik` call (one leg, scalar code);
-    - ``leg_ik_batch_s_per_sample``: `leg_ik_batch` on the n samples, per sample and leg;
-    - ``whole_body_s``: `WholeBodyIK.solve` warm-started sample to sample, with the mean
-      iterations and Jacobian evaluations;
-    - ``drake_ik_s`` / ``drake_ik_points_s``: `drake_ik_reference` (SNOPT) with
-      ``orientation="constraint"`` / ``"points"`` on the first `drake_n` samples, each from the
-      previous sample's Drake solution (the first from the analytic standing solution);
-      ``drake_vs_analytic_max_abs_q*``: the largest |q_drake - q_analytic| (rad, or unit
-      quaternion components) over those samples.
-    """
-    from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
-
-    rng = np.random.default_rng(seed)
-    plant, model = MakeHoap3DynamicsPlant()
-    wb = WholeBodyIK(plant, model)
-    X_R = sole_pose([0.0, -HIP_OFFSET[1], 0.0], 0.0)
-    X_L = sole_pose([0.0, HIP_OFFSET[1], 0.0], 0.0)
-    s = np.linspace(0.0, 2.0 * math.pi, n)
-    com = np.c_[0.012 + 0.01 * np.sin(s / 2), 0.03 * np.sin(s), 0.29 + 0.003 * np.cos(s)]
-    com += rng.normal(0.0, 1e-4, com.shape)
-    X0, q0 = wb.solve([0.012, 0.0, 0.29], X_R, X_L)
-    q_start = wb.full_positions(X0, q0)
-    times, its, jacs, sols = [], [], [], []
-    for k in range(n):
-        t0 = time.perf_counter()
-        X_WP, qj = wb.solve(com[k], X_R, X_L)
-        times.append(time.perf_counter() - t0)
-        its.append(wb.iterations)
-        jacs.append(wb.jacobian_evaluations)
-        sols.append(wb.full_positions(X_WP, qj))
-    p_WP = np.array([q[4:7] for q in sols])
-    R_WP = np.tile(np.eye(3), (n, 1, 1))
-    leg_times = []
-    for k in range(n):
-        X_WP = RigidTransform(p_WP[k])
-        t0 = time.perf_counter()
-        leg_ik("R", X_WP, X_R)
-        leg_times.append(time.perf_counter() - t0)
-    p_WS = np.tile(X_R.translation(), (n, 1))
-    t0 = time.perf_counter()
-    leg_ik_batch("R", p_WP, R_WP, p_WS, R_WP)
-    batch = (time.perf_counter() - t0) / n
-    std = posture("standing")
-    out = {}
-    for ori, key in (("constraint", "drake_ik"), ("points", "drake_ik_points")):
-        guess, d_times, max_diff = q_start, [], 0.0
-        for k in range(min(drake_n, n)):
-            t0 = time.perf_counter()
-            guess = drake_ik_reference(plant, model, com[k], X_R, X_L, 0.0, std, guess,
-                                       orientation=ori)
-            d_times.append(time.perf_counter() - t0)
-            max_diff = max(max_diff, float(np.max(np.abs(guess - sols[k]))))
-        out[f"{key}_s"] = statistics.median(d_times)
-        out[f"drake_vs_analytic_max_abs_q{'_points' if ori == 'points' else ''}"] = max_diff
-    return {
-        "leg_ik_s": statistics.median(leg_times),
-        "leg_ik_batch_s_per_sample": batch,
-        "whole_body_s": statistics.median(times),
-        "whole_body_mean_iterations": float(np.mean(its)),
-        "whole_body_mean_jacobians": float(np.mean(jacs)),
-        **out,
-        "samples": n,
-        "drake_samples": min(drake_n, n),
-    }

@@ -1,6 +1,6 @@
-"""The perception benchmarks run and fill the README table's rows."""
+"""Chapter 6's benchmarks (`hoap_drake.bench.perception`) run and fill the table's rows."""
 
-from hoap_drake.perception.bench import run_benchmarks, table_rows
+from hoap_drake.bench.perception import run_benchmarks, table_rows
 
 
 def test_benchmarks_and_table():

@@ -13,7 +13,6 @@ from hoap_drake.robot.hoap3 import SOLE_FRAMES, posture, standing_base_pose
 from hoap_drake.robot.joints import joint, leg_joint_names
 from hoap_drake.walking.ik import (
     WholeBodyIK,
-    bench_ik,
     drake_ik_reference,
     leg_ik,
     leg_ik_batch,
@@ -288,15 +287,3 @@ def test_unreachable_com_is_refused(wbik):
     # The solver recovers afterwards.
     X_WP, q = wbik.solve(TARGETS["centre"][0], X_R, X_L)
     assert np.isfinite(q).all()
-
-
-# ---------------------------------------------------------------------------------------------
-# cost per sample
-
-def test_bench_ik_reports_medians():
-    r = bench_ik(n=20, drake_n=2)
-    for key in ("leg_ik_s", "leg_ik_batch_s_per_sample", "whole_body_s", "drake_ik_s",
-                "drake_ik_points_s"):
-        assert 0.0 < r[key] < 1.0
-    assert r["drake_vs_analytic_max_abs_q_points"] < 1e-6
-    assert r["whole_body_mean_iterations"] <= 5
