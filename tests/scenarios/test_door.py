@@ -172,3 +172,11 @@ def test_executed_motion_is_scored_like_the_plan(door_run):
     executed = summary["metrics"]["executed_reward_mean"]
     assert set(executed) == set(BEHAVIOURS)
     assert all(0.0 < v <= 1.0 for v in executed.values()), executed
+
+
+def test_door_matches_its_baseline(door_run, baselines):
+    """The shipped door run's metrics equal the stored baseline (tests/baselines/door.json)."""
+    summary, _ = door_run
+    base = baselines.load_baseline("door")
+    assert (summary["success"], summary["failure"]) == (base["success"], base["failure"])
+    assert baselines.differences(base["metrics"], baselines.strip_timings(summary["metrics"])) == []

@@ -89,3 +89,14 @@ def test_walks_a_curved_path(curve):
     # It turned: the pelvis ends facing +y (a quarter turn to the left).
     qw, qz = logs["state"][-1, 0], logs["state"][-1, 3]
     assert 2 * np.arctan2(qz, qw) == pytest.approx(np.pi / 2, abs=0.05)
+
+
+def test_walks_match_their_baselines(straight, curve, baselines, request):
+    """The shipped walks' metrics equal the stored baselines (tests/baselines/)."""
+    if request.node.callspec.params["straight"] != "preview":
+        pytest.skip("the baseline is the shipped walk's, with the preview planner")
+    for (summary, _, _), name in ((straight, "walk"), (curve, "walk_curve")):
+        base = baselines.load_baseline(name)
+        assert (summary["success"], summary["failure"]) == (base["success"], base["failure"])
+        assert baselines.differences(base["metrics"],
+                                     baselines.strip_timings(summary["metrics"])) == []
