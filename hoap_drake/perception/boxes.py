@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from hoap_drake.perception.environment import Obstacle, Plane
+from hoap_drake.environment import Obstacle, Plane
 
 
 def floor_frame(floor: Plane) -> tuple[np.ndarray, np.ndarray]:

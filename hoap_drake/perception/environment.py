@@ -1,130 +1,29 @@
-"""What the front end perceives: the floor plane and obstacle boxes, and the files that hold them.
+"""The files that hold what the front end perceives, and its Drake geometry.
 
 Thesis 6.2.4: the boxes are "written with the plane to an environment file" the planner reads.
+The data types (`Environment`, `Plane`, `Obstacle`) are in `hoap_drake.environment`.
 
-- `Environment`: ``floor`` (`Plane`, n . p + d = 0, eq. 6.4), ``obstacles`` (`Obstacle`: an
-  oriented box on the floor, ``center``, ``size``, ``rotation`` R_WB, ``aabb_min`` /
-  ``aabb_max``) and the room's ``bounds`` (x_min, x_max, y_min, y_max), all in World, SI.
 - Files: `write_environment_xml` (version 1), `write_environment_json`, `load_environment`
   (raises `DataError` naming the file, the line and the field).
-- Drake geometry of the perceived obstacles: `environment_sdf`, `AddPerceivedObstacles`.
+- Drake geometry of the perceived obstacles: `environment_sdf`, `AddPerceivedObstacles`,
+  `obstacle_pose`.
 
 XML layout and derivations: docs/chapter6.md#environment-file
 """
 
-import dataclasses
 import json
-import math
 import xml.parsers.expat
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Sequence
 
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
+from hoap_drake.environment import Environment, Obstacle, Plane
 from hoap_drake.errors import DataError
 from hoap_drake.io import write_json_atomic, write_text_atomic
 
 FORMAT_VERSION = 1
-
-
-@dataclasses.dataclass(frozen=True)
-class Plane:
-    """The plane n . p + d = 0 (|n| = 1); ``inliers`` is how many points supported it."""
-
-    normal: np.ndarray
-    offset: float
-    inliers: int = 0
-
-    def __post_init__(self):
-        n = np.asarray(self.normal, dtype=float).reshape(3)
-        norm = np.linalg.norm(n)
-        if not (np.all(np.isfinite(n)) and norm > 0 and math.isfinite(self.offset)):
-            raise DataError(f"plane normal {n} / offset {self.offset} must be finite and nonzero")
-        object.__setattr__(self, "normal", n / norm)
-        object.__setattr__(self, "offset", float(self.offset) / norm)
-
-    @property
-    def coefficients(self) -> np.ndarray:
-        """(A, B, C, D) of A x + B y + C z + D = 0 (eq. 6.4)."""
-        return np.r_[self.normal, self.offset]
-
-    def signed_distance(self, points) -> np.ndarray:
-        return np.asarray(points, dtype=float) @ self.normal + self.offset
-
-    def tilt(self) -> float:
-        """Angle between the normal and World +z, rad."""
-        return math.acos(min(1.0, abs(float(self.normal[2]))))
-
-
-@dataclasses.dataclass(frozen=True)
-class Obstacle:
-    """An oriented box on the floor: centre (3,), size (3,) along its axes, R_WB (3, 3)."""
-
-    id: str
-    center: np.ndarray
-    size: np.ndarray
-    rotation: np.ndarray
-    aabb_min: np.ndarray
-    aabb_max: np.ndarray
-    n_points: int = 0
-
-    def __post_init__(self):
-        for name, shape in (("center", (3,)), ("size", (3,)), ("rotation", (3, 3)),
-                            ("aabb_min", (3,)), ("aabb_max", (3,))):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != shape or not np.all(np.isfinite(value)):
-                raise DataError(f"obstacle {self.id!r}: {name} must be finite with shape {shape}, "
-                                f"got {value.tolist()}")
-            object.__setattr__(self, name, value)
-        if np.any(self.size < 0):
-            raise DataError(f"obstacle {self.id!r}: size {self.size.tolist()} has a negative side")
-        R = self.rotation
-        if not np.allclose(R.T @ R, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
-            raise DataError(f"obstacle {self.id!r}: rotation is not a proper rotation matrix")
-
-    @property
-    def yaw(self) -> float:
-        """Heading of the box's x axis about World z, rad."""
-        return math.atan2(self.rotation[1, 0], self.rotation[0, 0])
-
-    @property
-    def pose(self) -> RigidTransform:
-        return RigidTransform(RotationMatrix(self.rotation), self.center)
-
-    def footprint(self) -> np.ndarray:
-        """The box's footprint on the floor, 4 x 2 corners (World x-y, counter-clockwise)."""
-        hx, hy = self.size[0] / 2, self.size[1] / 2
-        local = np.array([[hx, hy, 0], [-hx, hy, 0], [-hx, -hy, 0], [hx, -hy, 0]])
-        return (local @ self.rotation.T + self.center)[:, :2]
-
-
-@dataclasses.dataclass(frozen=True)
-class Environment:
-    """The floor, the obstacles and the room's interior bounds (x_min, x_max, y_min, y_max)."""
-
-    floor: Plane
-    obstacles: tuple = ()
-    bounds: Optional[tuple] = None
-    frame: str = "world"
-
-    def __post_init__(self):
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        if self.bounds is not None:
-            b = tuple(float(v) for v in self.bounds)
-            if len(b) != 4 or not all(math.isfinite(v) for v in b) or not (b[0] < b[1] and b[2] < b[3]):
-                raise DataError(f"environment bounds {self.bounds} must be (x_min, x_max, y_min, "
-                                "y_max) with min < max")
-            object.__setattr__(self, "bounds", b)
-        ids = [o.id for o in self.obstacles]
-        if len(set(ids)) != len(ids):
-            raise DataError(f"environment obstacles have repeated ids: {ids}")
-
-    def obstacle(self, obstacle_id: str) -> Obstacle:
-        for o in self.obstacles:
-            if o.id == obstacle_id:
-                return o
-        raise KeyError(obstacle_id)
 
 
 # ----------------------------------------------------------------------------- files
@@ -353,6 +252,11 @@ def _from_json(path: Path, text: str) -> Environment:
 
 
 # ----------------------------------------------------------------------------- Drake geometry
+
+
+def obstacle_pose(obstacle: Obstacle) -> RigidTransform:
+    """The box's pose X_WB in World."""
+    return RigidTransform(RotationMatrix(obstacle.rotation), obstacle.center)
 
 
 def environment_sdf(env: Environment, model_name: str = "perceived_obstacles",

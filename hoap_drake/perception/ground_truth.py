@@ -15,8 +15,8 @@ import numpy as np
 from pydrake.geometry import Box, Cylinder, Role, Sphere
 from scipy.optimize import linear_sum_assignment
 
+from hoap_drake.environment import Environment, Obstacle
 from hoap_drake.errors import ConfigError, ModelError
-from hoap_drake.perception.environment import Environment, Obstacle
 
 
 def _shape_points(shape) -> np.ndarray:

@@ -20,10 +20,10 @@ from typing import Optional
 
 import numpy as np
 
+from hoap_drake.environment import Environment, Plane
 from hoap_drake.errors import ConfigError, DataError
 from hoap_drake.perception.boxes import fit_box
 from hoap_drake.perception.clustering import euclidean_clusters
-from hoap_drake.perception.environment import Environment, Plane
 
 #: Point labels in `PipelineResult.labels`.
 FLOOR, OBSTACLE, REJECTED, WALL = 0, 1, 2, 3

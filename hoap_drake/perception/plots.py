@@ -17,10 +17,13 @@ def _footprint(o) -> np.ndarray:
     return o.footprint()
 
 
-def perception_plots(plots_dir: Path, result, truth, plan, s, clean, noisy, results) -> list:
+def perception_plots(plots_dir: Path, result, truth, plan, s, clean, noisy, results,
+                     space=None) -> list:
+    """The four figures; `space` (a `FreeSpace` on the room of `result.environment`, its disc
+    radius the planner's robot radius + margin) draws the free-space border in the top view."""
     plots_dir = Path(plots_dir)
     out = [_segmentation(plots_dir / "segmentation.png", result, noisy),
-           _top_view(plots_dir / "top_view.png", result, truth, plan, s),
+           _top_view(plots_dir / "top_view.png", result, truth, plan, s, space),
            _noise(plots_dir / "depth_noise.png", clean, noisy, s),
            _frame_times(plots_dir / "frame_times.png", results)]
     return out
@@ -58,7 +61,7 @@ def _segmentation(path, result, noisy):
     return path
 
 
-def _top_view(path, result, truth, plan, s):
+def _top_view(path, result, truth, plan, s, space):
     env = result.environment
     fig, ax = plt.subplots(figsize=(8, 6.6))
     x0, x1, y0, y1 = env.bounds
@@ -70,14 +73,12 @@ def _top_view(path, result, truth, plan, s):
         ax.add_patch(Polygon(_footprint(o), closed=True, color="0.35", alpha=0.8))
         ax.text(*o.center[:2], o.id.replace("obstacle_", "o"), color="w", ha="center",
                 va="center", fontsize=7)
-    if plan is not None:
-        from hoap_drake.planning.com_path import free_space
-
-        space = free_space(env, s.planner.robot_radius, s.planner.margin, 0.01)
+    if space is not None:
         xs = x0 + (np.arange(space.nx) + 0.5) * space.res
         ys = y0 + (np.arange(space.ny) + 0.5) * space.res
         ax.contour(xs, ys, space.grid.T, levels=[space.radius], colors="0.6", linewidths=0.8,
                    linestyles=":")
+    if plan is not None:
         for tree, colour in zip(plan.trees, ("tab:orange", "tab:purple")):
             nodes, parent = tree.nodes[:tree.n], tree.parent[:tree.n]
             for i in range(1, tree.n):
@@ -89,7 +90,8 @@ def _top_view(path, result, truth, plan, s):
     ax.plot(*s.planner.goal_xy, "*", color="tab:red", ms=12, label="goal (at the door)")
     ax.plot([], [], "--", color="tab:blue", label="true obstacles")
     ax.add_patch(Rectangle((0, 0), 0, 0, color="0.35", label="perceived boxes"))
-    ax.plot([], [], ":", color="0.6", label="free-space border (radius + margin)")
+    if space is not None:
+        ax.plot([], [], ":", color="0.6", label="free-space border (radius + margin)")
     ax.set_aspect("equal")
     ax.set_xlim(x0 - 0.05, x1 + 0.05)
     ax.set_ylim(y0 - 0.05, y1 + 0.05)
@@ -153,13 +155,14 @@ def draw_in_meshcat(meshcat, result, plan, s, handles) -> None:
     from pydrake.geometry import Box, Rgba, Sphere
     from pydrake.math import RigidTransform
 
+    from hoap_drake.perception.environment import obstacle_pose
     from hoap_drake.perception.frontend import labelled_cloud
 
     meshcat.SetObject("perception/cloud", labelled_cloud(result), point_size=0.012)
     for o in result.environment.obstacles:
         meshcat.SetObject(f"perception/boxes/{o.id}", Box(*np.maximum(o.size, 1e-3)),
                           Rgba(0.2, 0.2, 0.25, 0.35))
-        meshcat.SetTransform(f"perception/boxes/{o.id}", o.pose)
+        meshcat.SetTransform(f"perception/boxes/{o.id}", obstacle_pose(o))
     z = 0.01
     meshcat.SetObject("perception/start", Sphere(0.03), Rgba(0.1, 0.7, 0.2, 1))
     meshcat.SetTransform("perception/start", RigidTransform([*s.planner.start_xy, z]))

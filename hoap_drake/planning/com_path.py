@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from hoap_drake.perception.environment import Environment
+from hoap_drake.environment import Environment
 from hoap_drake.planning.free_space import FreeSpace
 from hoap_drake.planning.rrt import PlanningError, rrt_connect
 

@@ -298,7 +298,8 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
         h.sensor.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
     noisy = np.asarray(h.noise.get_output_port().Eval(
         h.noise.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
-    plots = perception_plots(out_dir / "plots", last, truth, plan, s.task, clean, noisy, results)
+    plots = perception_plots(out_dir / "plots", last, truth, plan, s.task, clean, noisy, results,
+                             None if plan is None else free_space(env, p.robot_radius, p.margin))
     stage_names = list(results[0].timings_ms)
     logs = {
         "frame_time": np.array([r.stats["time"] for r in results]),

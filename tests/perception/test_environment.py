@@ -1,5 +1,7 @@
 """The environment file (XML and JSON): round trips, malformed files, Drake-loadable boxes."""
 
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -8,13 +10,12 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
+from hoap_drake.environment import Environment, Obstacle, Plane
 from hoap_drake.errors import DataError
 from hoap_drake.perception.environment import (
     AddPerceivedObstacles,
-    Environment,
-    Obstacle,
-    Plane,
     environment_xml,
+    obstacle_pose,
     load_environment,
     write_environment_json,
     write_environment_xml,
@@ -117,3 +118,31 @@ def test_perceived_boxes_load_into_a_plant():
         assert np.allclose([shape.width(), shape.depth(), shape.height()], o.size)
         assert np.allclose(X_WG.translation(), o.center, atol=1e-6)
         assert np.allclose(X_WG.rotation().matrix(), o.rotation, atol=1e-5)
+
+
+def test_obstacle_pose_and_footprint():
+    o = _env().obstacles[0]
+    X = obstacle_pose(o)
+    assert np.allclose(X.translation(), o.center)
+    assert np.allclose(X.rotation().matrix(), o.rotation)
+    F = o.footprint()
+    assert F.shape == (4, 2) and np.allclose(F.mean(axis=0), o.center[:2])
+    sides = np.linalg.norm(np.diff(F, axis=0), axis=1)
+    assert np.allclose(sides, o.size[[0, 1, 0]], atol=1e-3)  # the box is tilted by a few mrad
+
+
+def test_the_types_are_plain_data_below_perception():
+    """hoap_drake.environment loads without Drake or any chapter package."""
+    code = ("import sys, hoap_drake.environment; "
+            "print(sorted(m for m in sys.modules if m.startswith(('pydrake', 'hoap_drake.'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['hoap_drake.environment', 'hoap_drake.errors']"
+
+
+def test_bad_types_raise_data_error():
+    with pytest.raises(DataError, match="finite and nonzero"):
+        Plane([0, 0, 0], 0.0)
+    with pytest.raises(DataError, match="not a proper rotation"):
+        Obstacle("o", np.zeros(3), np.ones(3), -np.eye(3), np.zeros(3), np.ones(3))
+    with pytest.raises(DataError, match="bounds"):
+        Environment(Plane([0, 0, 1], 0.0), (), (1, 0, 0, 1))

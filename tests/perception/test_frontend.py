@@ -10,8 +10,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource
 from pydrake.systems.sensors import CameraInfo, ImageDepth32F
 
+from hoap_drake.environment import Environment
 from hoap_drake.perception.camera import camera_rotation_looking
-from hoap_drake.perception.environment import Environment
 from hoap_drake.perception.frontend import PerceptionFrontEnd
 from hoap_drake.perception.pipeline import PerceptionError, PipelineConfig
 

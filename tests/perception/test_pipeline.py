@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
+from hoap_drake.environment import Plane
 from hoap_drake.errors import DataError
 from hoap_drake.perception.boxes import fit_box, min_area_rectangle
 from hoap_drake.perception.clustering import euclidean_clusters, euclidean_clusters_reference
-from hoap_drake.perception.environment import Plane
 from hoap_drake.perception.pipeline import (
     FLOOR,
     OBSTACLE,

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hoap_drake.perception.environment import Environment, Obstacle, Plane
+from hoap_drake.environment import Environment, Obstacle, Plane
 from hoap_drake.planning.com_path import plan_com_path, plan_com_path_detailed
 from hoap_drake.planning.free_space import FreeSpace
 from hoap_drake.planning.rrt import ADVANCED, REACHED, TRAPPED, PlanningError, Tree, connect, extend, rrt_connect
