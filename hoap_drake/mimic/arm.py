@@ -7,8 +7,8 @@ joints of one arm (shoulder pitch, roll, yaw, elbow):
 
 with J the grasp point's 3 x 4 Jacobian on the *measured* configuration, a damped
 pseudo-inverse, a null-space term down Liegeois' joint-limit cost, and the commanded angles
-integrated and clipped inside the limits. The grasp point (`GRASP_POINT_H` on
-``{side}ARM_LINK6``) is the centre of the gripper. `ArmDifferentialIK` is plain numpy on a
+integrated and clipped inside the limits. The grasp point (`hoap_drake.robot.hoap3.GRASP_POINT_H`
+on `hand_link_name`) is the centre of the gripper. `ArmDifferentialIK` is plain numpy on a
 private plant (`MakeHoap3DynamicsPlant`); the Drake system that schedules it is in the door
 scenario.
 
@@ -24,23 +24,15 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from hoap_drake.errors import DataError
 from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
-from hoap_drake.robot.hoap3 import actuated_joints
+from hoap_drake.robot.hoap3 import GRASP_POINT_H, actuated_joints, hand_link_name
 
-__all__ = ["GRASP_POINT_H", "arm_joint_names", "hand_link_name", "ArmDifferentialIK"]
-
-#: The grasp point in the hand link's frame, m.
-GRASP_POINT_H = np.array([0.045, 0.0, 0.0])
+__all__ = ["arm_joint_names", "ArmDifferentialIK"]
 
 
 def arm_joint_names(side: str) -> list[str]:
     """The four DC joints of an arm, shoulder to elbow."""
     _check_side(side)
     return [f"{side}ARM_JOINT{k}" for k in (1, 2, 3, 4)]
-
-
-def hand_link_name(side: str) -> str:
-    _check_side(side)
-    return f"{side}ARM_LINK6"
 
 
 def _check_side(side):

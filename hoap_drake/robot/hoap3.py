@@ -248,3 +248,16 @@ def standing_com_height(plant: MultibodyPlant, model: ModelInstanceIndex,
     X_WB = standing_base_pose(plant, context, model, posture(posture_name))
     plant.SetFreeBodyPose(context, plant.GetBodyByName(BASE_BODY, model), X_WB)
     return float(plant.CalcCenterOfMassPositionInWorld(context, [model])[2])
+
+
+#: The grasp point (the gripper's centre) in the hand link's frame, m.
+GRASP_POINT_H = np.array([0.045, 0.0, 0.0])
+
+
+def hand_link_name(side: str) -> str:
+    """The hand link of the ``side`` ("R" or "L") arm, ``{side}ARM_LINK6``; DataError otherwise."""
+    if side not in ("R", "L"):
+        from hoap_drake.errors import DataError
+
+        raise DataError(f"arm side = {side!r}: expected 'R' or 'L'")
+    return f"{side}ARM_LINK6"

@@ -31,8 +31,12 @@ from hoap_drake.io import save_figure_atomic  # noqa: E402
 from hoap_drake.learning.door.config import DoorLearnConfig  # noqa: E402
 from hoap_drake.learning.door.plan import BEHAVIOURS, DoorPlan, load_door_plan  # noqa: E402
 from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix  # noqa: E402
-from hoap_drake.mimic.arm import GRASP_POINT_H, hand_link_name  # noqa: E402
-from hoap_drake.robot.hoap3 import posture, posture_vector  # noqa: E402
+from hoap_drake.robot.hoap3 import (  # noqa: E402
+    GRASP_POINT_H,
+    hand_link_name,
+    posture,
+    posture_vector,
+)
 from hoap_drake.scenarios.door_control import (  # noqa: E402
     AddDoorArmController,
     AddDoorTaskState,

@@ -6,7 +6,7 @@ Everything is computed from the models (``models/hoap3.urdf`` through
 (``RARM_JOINT1``) and the rest hand in the COM-pose frame C of the standing posture; the
 straight arm's shoulder-to-grasp-point length and the reach with the elbow at its flexion
 limit (the reach annulus); the width across the shoulders and arms; the door's panel and knob.
-The grasp point is `hoap_drake.mimic.arm.GRASP_POINT_H`, the one the simulation's arm IK and
+The grasp point is `hoap_drake.robot.hoap3.GRASP_POINT_H`, the one the simulation's arm IK and
 grasp use. ``pass_angle`` is the least door angle whose clear width holds the robot.
 ``approach_goal`` places the robot where the knob is reachable (DataError when no pose
 reaches it); ``adapt_reference`` carries a human GMR path to the robot's start and goal.
@@ -51,10 +51,9 @@ class RobotBody:
 
 @lru_cache(maxsize=None)
 def _arm_model() -> tuple:
-    from hoap_drake.mimic.arm import GRASP_POINT_H, hand_link_name
     from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
-    from hoap_drake.robot.hoap3 import BASE_BODY, MODELS_DIR, posture, set_posture, \
-        standing_base_pose
+    from hoap_drake.robot.hoap3 import BASE_BODY, GRASP_POINT_H, MODELS_DIR, hand_link_name, \
+        posture, set_posture, standing_base_pose
 
     plant, model = MakeHoap3DynamicsPlant()
     ctx = plant.CreateDefaultContext()
