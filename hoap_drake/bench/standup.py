@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
 
 import numpy as np
@@ -24,18 +23,16 @@ _POP = 24
 
 
 def _template():
-    from hoap_drake.learning.demos.demonstrations import load_demonstrations
     from hoap_drake.learning.demos.synthetic_standup import (
         TABLE_3_2,
         SyntheticConfig,
-        write_synthetic_demonstrations,
+        synthetic_demonstrations,
     )
     from hoap_drake.learning.standup.template import human_template
 
-    with tempfile.TemporaryDirectory(prefix="hoap_bench_") as tmp:
-        write_synthetic_demonstrations(tmp, SyntheticConfig(participants=TABLE_3_2[:2],
-                                                            trials_per_participant=5, seed=0))
-        return human_template(load_demonstrations(tmp))
+    # The synthetic set in memory, as its C3D files would be read (no temporary folder).
+    return human_template(synthetic_demonstrations(
+        SyntheticConfig(participants=TABLE_3_2[:2], trials_per_participant=5, seed=0)))
 
 
 def _imitation_innovation(template) -> dict:

@@ -2,7 +2,9 @@
 
 ``read_c3d_markers(path, marker_map)`` -> ``C3dMarkers`` (rate, unit-scaled positions in m,
 checked frame rate; ``TrialRejected`` for unusable trials); ``write_c3d_markers`` writes
-them; ``fill_gaps`` fills short marker gaps (``DEFAULT_MAX_GAP_S``) by cubic splines.
+them; ``markers_as_read`` is what the reader returns for such a file, without the file
+(float32 storage); ``fill_gaps`` fills short marker gaps (``DEFAULT_MAX_GAP_S``) by cubic
+splines.
 
 Derivations and findings: docs/chapter3.md#c3d-files
 """
@@ -30,6 +32,7 @@ __all__ = [
     "TrialRejected",
     "read_c3d_markers",
     "write_c3d_markers",
+    "markers_as_read",
     "fill_gaps",
 ]
 
@@ -84,7 +87,6 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
     import ezc3d
 
     path = Path(path)
-    marker_map = marker_map or MarkerMap()
     if not path.is_file():
         raise DataError(f"{path}: C3D file not found")
     try:
@@ -95,6 +97,26 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
     rate_value = _param(params, "POINT", "RATE")
     rate = float(np.asarray(rate_value).reshape(-1)[0]) if rate_value is not None and \
         np.size(rate_value) else float(c3d["header"]["points"]["frame_rate"])
+    unit_value = _param(params, "POINT", "UNITS")
+    unit = str(unit_value[0]).strip().lower() if unit_value is not None and len(unit_value) else ""
+    points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, n, F)
+    residuals = None
+    meta = c3d["data"].get("meta_points") if hasattr(c3d["data"], "get") else None
+    if meta is not None and "residuals" in meta:
+        res = np.asarray(meta["residuals"], dtype=float)
+        if points.ndim == 3 and res.ndim == 3 and res.shape[1:] == points.shape[1:]:
+            residuals = res[0]
+    subj = _param(params, "SUBJECTS", "NAMES")
+    subject = str(subj[0]).strip() if subj is not None and len(subj) else None
+    return _markers(path, rate, unit, _labels(params), points, residuals, subject,
+                    marker_map or MarkerMap(), required, expected_rate)
+
+
+def _markers(path: Path, rate: float, unit: str, labels: list[str], points: np.ndarray,
+             residuals: np.ndarray | None, subject: str | None, marker_map: MarkerMap,
+             required: Sequence[str], expected_rate: float | None) -> C3dMarkers:
+    """The checks and the unit scaling of ``read_c3d_markers`` on a file's contents: ``points``
+    ``(4, n, F)`` as stored, ``residuals`` ``(n, F)`` or None."""
     if not (math.isfinite(rate) and rate > 0):
         raise DataError(f"{path}: POINT:RATE is {rate}; the file must state a positive frame rate")
     if rate < MIN_FRAME_RATE_HZ:
@@ -107,15 +129,11 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
             f"{path}: frame rate {rate:g} Hz differs from the participant's stated "
             f"{float(expected_rate):g} Hz; fix the file or the participant's sidecar"
         )
-    unit_value = _param(params, "POINT", "UNITS")
-    unit = str(unit_value[0]).strip().lower() if unit_value is not None and len(unit_value) else ""
     if unit not in UNIT_SCALE:
         raise DataError(
             f"{path}: POINT:UNITS is {unit or 'missing'!r}; expected one of "
             f"{', '.join(UNIT_SCALE)} (set it when exporting the C3D)"
         )
-    labels = _labels(params)
-    points = np.asarray(c3d["data"]["points"], dtype=float)  # (4, n, F)
     if points.ndim != 3 or points.shape[1] != len(labels):
         raise DataError(
             f"{path}: {points.shape[1] if points.ndim == 3 else 0} point tracks but "
@@ -123,12 +141,6 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
         )
     if points.shape[2] < 2:
         raise DataError(f"{path}: only {points.shape[2]} frame(s); a trial needs a motion")
-    residuals = None
-    meta = c3d["data"].get("meta_points") if hasattr(c3d["data"], "get") else None
-    if meta is not None and "residuals" in meta:
-        res = np.asarray(meta["residuals"], dtype=float)
-        if res.ndim == 3 and res.shape[1:] == points.shape[1:]:
-            residuals = res[0]
     index = {label: i for i, label in enumerate(labels)}
     missing = [name for name in required if marker_map.label(name) not in index]
     if missing:
@@ -148,21 +160,14 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
         if residuals is not None:
             xyz[residuals[i] < 0] = np.nan
         positions[name] = xyz
-    subj = _param(params, "SUBJECTS", "NAMES")
-    subject = str(subj[0]).strip() if subj is not None and len(subj) else None
     return C3dMarkers(path=path, rate=rate, unit=unit, positions=positions, subject=subject,
                       labels_in_file=tuple(labels))
 
 
-def write_c3d_markers(path: str | os.PathLike, rate: float, positions: Mapping[str, np.ndarray],
-                      marker_map: MarkerMap | None = None, *, subject: str | None = None,
-                      unit: str = "mm") -> Path:
-    """Write marker trajectories (canonical name -> ``(F, 3)`` in m, NaN = occluded) to C3D."""
-    import ezc3d
-
+def _point_data(positions: Mapping[str, np.ndarray], marker_map: MarkerMap, unit: str):
+    """``(labels, data (4, n, F))``: what ``write_c3d_markers`` hands ezc3d, in ``unit``."""
     if unit not in UNIT_SCALE:
         raise DataError(f"unit: expected one of {', '.join(UNIT_SCALE)}, got {unit!r}")
-    marker_map = marker_map or MarkerMap()
     names = list(positions)
     frames = {np.asarray(positions[n]).shape for n in names}
     if len(frames) != 1 or len(next(iter(frames))) != 2 or next(iter(frames))[1] != 3:
@@ -171,14 +176,45 @@ def write_c3d_markers(path: str | os.PathLike, rate: float, positions: Mapping[s
     data = np.ones((4, len(names), f))
     for i, n in enumerate(names):
         data[:3, i, :] = np.asarray(positions[n], dtype=float).T / UNIT_SCALE[unit]
+    return [marker_map.label(n) for n in names], data
+
+
+def write_c3d_markers(path: str | os.PathLike, rate: float, positions: Mapping[str, np.ndarray],
+                      marker_map: MarkerMap | None = None, *, subject: str | None = None,
+                      unit: str = "mm") -> Path:
+    """Write marker trajectories (canonical name -> ``(F, 3)`` in m, NaN = occluded) to C3D."""
+    import ezc3d
+
+    labels, data = _point_data(positions, marker_map or MarkerMap(), unit)
     c3d = ezc3d.c3d()
     c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate)]
-    c3d["parameters"]["POINT"]["LABELS"]["value"] = [marker_map.label(n) for n in names]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = labels
     c3d["data"]["points"] = data
     c3d.add_parameter("POINT", "UNITS", unit)
     if subject is not None:
         c3d.add_parameter("SUBJECTS", "NAMES", [subject])
     return write_atomic(Path(path), c3d.write, suffix=".c3d")
+
+
+def markers_as_read(path: str | os.PathLike, rate: float, positions: Mapping[str, np.ndarray],
+                    marker_map: MarkerMap | None = None, *, subject: str | None = None,
+                    unit: str = "mm", required: Sequence[str] = REQUIRED,
+                    expected_rate: float | None = None) -> C3dMarkers:
+    """What ``read_c3d_markers(path, marker_map, ...)`` returns after ``write_c3d_markers(path,
+    rate, positions, marker_map, subject=, unit=)``, bit for bit, without writing ``path``.
+
+    The file stores the rate and the coordinates (in ``unit``) as float32; NaN and infinities
+    are kept (residuals 0); labels and the subject come back stripped, an empty subject as none.
+    The same checks and errors as the reader (``path`` names the trial in them).
+    """
+    marker_map = marker_map or MarkerMap()
+    labels, data = _point_data(positions, marker_map, unit)
+    with np.errstate(over="ignore"):  # beyond float32's range: +-inf, as in the file
+        points = data.astype(np.float32).astype(float)
+    stored_rate = float(np.float32(rate))
+    subject = None if subject is None or subject == "" else str(subject).strip()
+    return _markers(Path(path), stored_rate, unit, [str(v).strip() for v in labels], points,
+                    None, subject, marker_map, required, expected_rate)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

@@ -3,7 +3,8 @@
 ``load_demonstrations(folder)`` -> ``DemonstrationSet`` of ``Participant`` s (sidecar
 ``participant.json``, C3D trials, the fitted 3-link chain, its ZMP (eq. 2.55) and torques
 (eq. 2.34)); ``load_participant``, ``read_sidecar``, ``motion_onset``, ``smooth_motion``;
-``normalise_time`` puts every trial on one time grid (``NormalisedTrial``).
+``participant_from_markers`` / ``demonstration_set`` the same from contents already in memory
+(``sidecar_info``, ``C3dMarkers``); ``normalise_time`` puts every trial on one time grid.
 
 Derivations and findings: docs/chapter3.md#demonstration-folders
 """
@@ -47,9 +48,12 @@ __all__ = [
     "FILTER_CUTOFF_HZ",
     "smooth_motion",
     "read_sidecar",
+    "sidecar_info",
     "motion_onset",
     "load_participant",
+    "participant_from_markers",
     "load_demonstrations",
+    "demonstration_set",
     "normalise_time",
 ]
 
@@ -184,6 +188,13 @@ def read_sidecar(path: str | os.PathLike) -> ParticipantInfo:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise DataError(f"{path}, line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    return sidecar_info(data, path)
+
+
+def sidecar_info(data, path: str | os.PathLike) -> ParticipantInfo:
+    """The checked ``ParticipantInfo`` of a sidecar's parsed JSON ``data`` (``path`` names the
+    sidecar in the errors)."""
+    path = Path(path)
     if not isinstance(data, dict):
         raise DataError(f"{path}: expected a JSON object")
     info = ParticipantInfo(
@@ -235,10 +246,21 @@ def load_participant(folder: str | os.PathLike, marker_map: MarkerMap | None = N
             f"{folder / SIDECAR}: field 'trials' says {info.trials} but the folder has "
             f"{len(files)} C3D files; fix the sidecar or add the missing trials"
         )
+    return participant_from_markers(
+        info, folder,
+        ((path, read_c3d_markers(path, marker_map, expected_rate=info.frame_rate_hz))
+         for path in files),
+        max_gap_s=max_gap_s)
+
+
+def participant_from_markers(info: ParticipantInfo, folder: str | os.PathLike, trials, *,
+                             max_gap_s: float = DEFAULT_MAX_GAP_S) -> Participant:
+    """``load_participant`` after the reading: ``info`` (the sidecar), ``trials`` an iterable
+    of ``(path, C3dMarkers)`` in file order (e.g. ``c3d.markers_as_read``)."""
+    folder = Path(folder)
     raw = []
     rejected = []
-    for path in files:
-        markers = read_c3d_markers(path, marker_map, expected_rate=info.frame_rate_hz)
+    for path, markers in trials:
         if info.name is not None and markers.subject is not None and markers.subject != info.name:
             raise DataError(
                 f"{path}: SUBJECTS:NAMES is {markers.subject!r} but {folder / SIDECAR} names the "
@@ -315,6 +337,14 @@ def load_demonstrations(folder: str | os.PathLike, marker_map: MarkerMap | None 
             f"set with `hoap-drake standup demos --out DIR`"
         )
     participants = [load_participant(p, marker_map, max_gap_s=max_gap_s) for p in subfolders]
+    return demonstration_set(folder, participants, marker_map)
+
+
+def demonstration_set(folder: str | os.PathLike, participants: list[Participant],
+                      marker_map: MarkerMap) -> DemonstrationSet:
+    """``load_demonstrations``'s last step: the participants (in folder order) checked for
+    duplicate numbers."""
+    folder = Path(folder)
     numbers = [p.info.number for p in participants]
     if len(set(numbers)) != len(numbers):
         dup = sorted({n for n in numbers if numbers.count(n) > 1})

@@ -1,9 +1,11 @@
-"""Synthetic sit-to-stand demonstrations, written as real C3D files with the 21 markers.
+"""Synthetic sit-to-stand demonstrations: C3D files with the 21 markers, or the same in memory.
 
 **Synthetic**: the thesis' motion capture (table 3.2) is not public; a kinematic model of a
 human rising from a chair, deterministic for a seed. ``write_synthetic_demonstrations(out,
-SyntheticConfig(...))`` writes the folder ``load_demonstrations`` reads; ``synthetic_trial``
-and ``synthetic_participant_body`` make one trial / body in memory.
+SyntheticConfig(...))`` writes the folder ``load_demonstrations`` reads;
+``synthetic_demonstrations(config)`` is the ``DemonstrationSet`` that reading would give, bit
+for bit, without files; ``synthetic_trial`` and ``synthetic_participant_body`` make one trial
+/ body in memory.
 
 Derivations and findings: docs/chapter3.md#synthetic-stand-up-demonstrations
 """
@@ -11,6 +13,7 @@ Derivations and findings: docs/chapter3.md#synthetic-stand-up-demonstrations
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 from pathlib import Path
@@ -19,8 +22,14 @@ import numpy as np
 
 from hoap_drake.errors import ConfigError
 from hoap_drake.io import write_json_atomic
-from hoap_drake.learning.demos.c3d import write_c3d_markers
-from hoap_drake.learning.demos.demonstrations import SIDECAR
+from hoap_drake.learning.demos.c3d import DEFAULT_MAX_GAP_S, markers_as_read, write_c3d_markers
+from hoap_drake.learning.demos.demonstrations import (
+    SIDECAR,
+    DemonstrationSet,
+    demonstration_set,
+    participant_from_markers,
+    sidecar_info,
+)
 from hoap_drake.learning.demos.markers import MARKERS, MarkerMap
 
 __all__ = [
@@ -29,6 +38,7 @@ __all__ = [
     "SyntheticTrial",
     "synthetic_participant_body",
     "synthetic_trial",
+    "synthetic_demonstrations",
     "write_synthetic_demonstrations",
 ]
 
@@ -65,6 +75,10 @@ class SyntheticConfig:
                 raise ConfigError(
                     f"SyntheticConfig.participants: {row!r} is not (number, weight kg, height m)"
                 )
+        numbers = [int(row[0]) for row in self.participants]
+        if len(set(numbers)) != len(numbers):
+            raise ConfigError(f"SyntheticConfig.participants: numbers {numbers} repeat; each "
+                              "participant gets its own folder")
         if int(self.trials_per_participant) < 1:
             raise ConfigError("SyntheticConfig.trials_per_participant: expected at least 1")
         if not self.rate_hz >= 60:
@@ -216,6 +230,43 @@ def synthetic_trial(body: _Body, rng: np.random.Generator, rate: float = 240.0,
     return SyntheticTrial(t=t, q=q, markers=markers, rise_s=rise, onset_s=onset, occluded=occluded)
 
 
+@dataclasses.dataclass
+class _Participant:
+    number: int
+    weight: float
+    height: float
+    trials: list[SyntheticTrial]
+
+    @property
+    def name(self) -> str:
+        return f"participant{self.number:02d}"
+
+
+def _participants(config: SyntheticConfig, order=None):
+    """Each participant's generated trials, in ``config`` order or that of the indices
+    ``order``, one at a time (each from its own seed: deterministic for ``config.seed``)."""
+    root = np.random.default_rng(int(config.seed))
+    seeds = root.integers(2**63, size=len(config.participants))
+    for i in range(len(seeds)) if order is None else order:
+        number, weight, height = config.participants[i]
+        rng = np.random.default_rng(int(seeds[i]))
+        body = synthetic_participant_body(float(height), rng)
+        trials = [synthetic_trial(body, rng, config.rate_hz, config.marker_noise_m,
+                                  config.occlusion_probability)
+                  for _ in range(int(config.trials_per_participant))]
+        yield _Participant(int(number), float(weight), float(height), trials)
+
+
+def _sidecar(person: _Participant, config: SyntheticConfig) -> dict:
+    return {"participant": person.number, "name": person.name, "weight_kg": person.weight,
+            "height_m": person.height, "frame_rate_hz": float(config.rate_hz),
+            "trials": int(config.trials_per_participant), "synthetic": True}
+
+
+def _trial_file(k: int) -> str:
+    return f"trial{k + 1:02d}.c3d"
+
+
 def write_synthetic_demonstrations(out: str | os.PathLike,
                                    config: SyntheticConfig = SyntheticConfig(), *,
                                    marker_map: MarkerMap | None = None) -> dict:
@@ -228,33 +279,51 @@ def write_synthetic_demonstrations(out: str | os.PathLike,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     marker_map = marker_map or MarkerMap()
-    root = np.random.default_rng(int(config.seed))
-    seeds = root.integers(2**63, size=len(config.participants))
     summary = {"synthetic": True, "description": _DESCRIPTION, "seed": int(config.seed),
                "rate_hz": float(config.rate_hz), "participants": []}
-    for (number, weight, height), seed in zip(config.participants, seeds):
-        rng = np.random.default_rng(int(seed))
-        body = synthetic_participant_body(float(height), rng)
-        folder = out / f"participant{int(number):02d}"
-        name = f"participant{int(number):02d}"
+    for person in _participants(config):
+        folder = out / person.name
         trials = []
-        for k in range(int(config.trials_per_participant)):
-            trial = synthetic_trial(body, rng, config.rate_hz, config.marker_noise_m,
-                                    config.occlusion_probability)
-            path = write_c3d_markers(folder / f"trial{k + 1:02d}.c3d", config.rate_hz,
-                                     trial.markers, marker_map, subject=name)
+        for k, trial in enumerate(person.trials):
+            path = write_c3d_markers(folder / _trial_file(k), config.rate_hz,
+                                     trial.markers, marker_map, subject=person.name)
             trials.append({"file": path.name, "rise_s": round(trial.rise_s, 4),
                            "frames": int(trial.t.size),
                            "occluded": None if trial.occluded is None else
                            {"marker": trial.occluded[0], "first_frame": trial.occluded[1],
                             "frames": trial.occluded[2]}})
-        write_json_atomic(folder / SIDECAR, {
-            "participant": int(number), "name": name, "weight_kg": float(weight),
-            "height_m": float(height), "frame_rate_hz": float(config.rate_hz),
-            "trials": int(config.trials_per_participant), "synthetic": True,
-        })
-        summary["participants"].append({"participant": int(number), "folder": folder.name,
-                                        "weight_kg": float(weight), "height_m": float(height),
+        write_json_atomic(folder / SIDECAR, _sidecar(person, config))
+        summary["participants"].append({"participant": person.number, "folder": folder.name,
+                                        "weight_kg": person.weight, "height_m": person.height,
                                         "trials": trials})
     write_json_atomic(out / "demonstrations.json", summary)
     return summary
+
+
+def synthetic_demonstrations(config: SyntheticConfig = SyntheticConfig(), *,
+                             marker_map: MarkerMap | None = None,
+                             folder: str | os.PathLike | None = None,
+                             max_gap_s: float = DEFAULT_MAX_GAP_S) -> DemonstrationSet:
+    """``load_demonstrations(out, marker_map, max_gap_s=)`` after
+    ``write_synthetic_demonstrations(out, config, marker_map=)`` into an empty ``out``, bit for
+    bit, without files: the trials as the C3D files store them (``c3d.markers_as_read``), the
+    sidecars as JSON gives them back, participants and trials in the folders' sorted order.
+    ``folder`` is the ``out`` the paths name (nothing is written there; default
+    ``<synthetic seed N>``)."""
+    folder = Path(f"<synthetic seed {int(config.seed)}>" if folder is None else folder)
+    marker_map = marker_map or MarkerMap()
+    order = sorted(range(len(config.participants)),
+                   key=lambda i: folder / f"participant{int(config.participants[i][0]):02d}")
+    participants = []
+    for person in _participants(config, order):
+        where = folder / person.name
+        info = sidecar_info(json.loads(json.dumps(_sidecar(person, config))), where / SIDECAR)
+        trials = sorted(((where / _trial_file(k), trial) for k, trial in enumerate(person.trials)),
+                        key=lambda item: item[0])
+        participants.append(participant_from_markers(
+            info, where,
+            ((path, markers_as_read(path, config.rate_hz, trial.markers, marker_map,
+                                    subject=person.name, expected_rate=info.frame_rate_hz))
+             for path, trial in trials),
+            max_gap_s=max_gap_s))
+    return demonstration_set(folder, participants, marker_map)

@@ -14,18 +14,13 @@ import dataclasses
 import functools
 import logging
 import math
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from hoap_drake.errors import ConfigError, DataError
-from hoap_drake.learning.demos.demonstrations import (
-    DEFAULT_RTPM_RATE_HZ,
-    DemonstrationSet,
-    load_demonstrations,
-)
+from hoap_drake.learning.demos.demonstrations import DEFAULT_RTPM_RATE_HZ, DemonstrationSet
 from hoap_drake.learning.standup.problems import (
     DEFAULT_MAX_DELTA,
     DEFAULT_MU,
@@ -400,12 +395,11 @@ def _learned_via_points(seed: int, trials: int, params: tuple | None = None,
                         constraint_params: tuple = (), zmp_margin: float = 0.0) -> tuple:
     from hoap_drake.learning.demos.synthetic_standup import (
         SyntheticConfig,
-        write_synthetic_demonstrations,
+        synthetic_demonstrations,
     )
 
-    with tempfile.TemporaryDirectory(prefix="hoap_standup_") as tmp:
-        write_synthetic_demonstrations(tmp, SyntheticConfig(seed=seed, trials_per_participant=trials))
-        demos = load_demonstrations(tmp)
+    # In memory: the numbers the C3D files would give, without writing them.
+    demos = synthetic_demonstrations(SyntheticConfig(seed=seed, trials_per_participant=trials))
     robot = _robot(None if params is None else _params_of_key(params),
                    [_params_of_key(k) for k in constraint_params], zmp_margin)
     result = learn_standup(demos, LearnConfig(seed=seed, refine=False, variants=False,

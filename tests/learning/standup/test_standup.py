@@ -1,12 +1,13 @@
 """The chapter pipeline on a tiny budget, and the trajectories for the contact simulation."""
 
 import dataclasses
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from hoap_drake.errors import ConfigError, DataError
-from hoap_drake.learning.demos.demonstrations import load_demonstrations
+from hoap_drake.learning.standup import standup as standup_module
 from hoap_drake.learning.standup.problems import RobotStandup, sagittal_angles_of_posture
 from hoap_drake.learning.standup.standup import (
     LearnConfig,
@@ -18,7 +19,7 @@ from hoap_drake.learning.standup.standup import (
 from hoap_drake.learning.demos.synthetic_standup import (
     TABLE_3_2,
     SyntheticConfig,
-    write_synthetic_demonstrations,
+    synthetic_demonstrations,
 )
 from hoap_drake.robot.hoap3 import complete_posture, sagittal_posture
 
@@ -27,11 +28,10 @@ TINY = LearnConfig(seed=1, imitation_de=(10, 6), innovation_de=(8, 4), variants_
 
 
 @pytest.fixture(scope="module")
-def learned(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demos")
-    write_synthetic_demonstrations(out, SyntheticConfig(participants=TABLE_3_2[:2],
-                                                        trials_per_participant=3, seed=2))
-    demos = load_demonstrations(out)
+def learned():
+    # In memory, the numbers its C3D files would give (tests/learning/demos proves it).
+    demos = synthetic_demonstrations(SyntheticConfig(participants=TABLE_3_2[:2],
+                                                     trials_per_participant=3, seed=2))
     return demos, learn_standup(demos, TINY)
 
 
@@ -97,8 +97,29 @@ def test_learn_config_errors():
         learn_standup(None, TINY, RobotStandup(timing=StandupTiming(output_every=1)))
 
 
+def test_learning_from_scratch_hands_the_set_over_in_memory(no_temporary_files, monkeypatch,
+                                                            assert_identical):
+    """`standup_trajectories(None)` learns from the synthetic set without a temporary folder,
+    on the set the C3D files would give (the learning itself is stubbed here; see the slow
+    test below for the real one)."""
+    seen = {}
+
+    def fake_learn(demos, config, robot):
+        seen.update(demos=demos, config=config)
+        sol = SimpleNamespace(q_via=np.array([0.1, -0.8, 0.5]))
+        return SimpleNamespace(imitation=sol, innovation=sol)
+
+    monkeypatch.setattr(standup_module, "learn_standup", fake_learn)
+    im, inn = standup_module._learned_via_points.__wrapped__(3, 2)
+    assert_identical(seen["demos"], synthetic_demonstrations(
+        SyntheticConfig(seed=3, trials_per_participant=2)))
+    assert seen["config"].seed == 3 and seen["config"].hypothesis_runs == 0
+    assert im == inn == (0.1, -0.8, 0.5)
+
+
 @pytest.mark.slow
-def test_standup_trajectories_learned_from_scratch():
+def test_standup_trajectories_learned_from_scratch(no_temporary_files):
+    standup_module._learned_via_points.cache_clear()  # really learn, without temporary files
     traj = standup_trajectories(seed=0)
     for t, q in traj.values():
         assert q.shape == (t.size, 3)
