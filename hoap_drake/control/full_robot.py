@@ -1,37 +1,14 @@
 """The reduced-model controllers on HOAP-3's MultibodyPlant (the thesis' future work, 7.3).
 
-HOAP-3 stands on the floor (the plant config and directives of a robot scenario, by default
-``sims/standing.yaml``) and tracks the chapter-5 stand-up in joint space, starting from its
-first posture, a deep crouch (the thesis' seated posture without the chair). Along the whole
-reference the full robot's static COM stays over its soles (from 12.6 mm behind the ankle axis
-at the start to 35.6 mm ahead of it, the sole spanning -40 to +68 mm), so the motion is
-feasible on the floor. Two controllers, each nominal and with a payload welded to the trunk:
-
-- ``pd``: every joint under the URDF's in-plant PD (kp 200 N m/rad, kd 5 N m s/rad on the
-  legs), tracking the joint trajectory ``sagittal_posture(q_ref(t))``;
-- ``fopid`` (or ``pid``): the reduced model's gain-scheduled controller, with the gains tuned on
-  the triple pendulum, drives the hip, knee and ankle pitch joints of both legs through the
-  actuation input; the other joints (waist, rolls, yaws, arms, head) keep their in-plant PD.
-
-Mapping between the robot and the pendulum (feet flat, ``sagittal_posture``'s conventions,
-per leg ankle ``a``, knee ``k``, hip pitch ``h``, waist ``w``, both legs averaged): absolute
-link angles ``q1 = -a``, ``q2 = -a - k``, ``q3 = -a - k - h + w`` (the third link being the
-pelvis with the trunk, which the waist's PD holds together). The controller's generalised
-forces ``Q`` (eq. 2.34) become relative-joint torques ``u_i = sum_{j>=i} Q_j`` and, by virtual
-work with those angle maps, joint torques ``tau_ankle = -u1 / 2``, ``tau_knee = -u2 / 2``,
-``tau_hip = -u3 / 2`` on each leg. Both maps are ``MatrixGain`` systems (C++).
-
-Actuators. Drake 1.51 allows in-plant PD on a subset of a model instance's actuators (see
-``MultibodyPlant.get_desired_state_input_port``: "PD control on just a subset of actuators is
-allowed"). Before ``Finalize`` we set the six driven actuators' gains to zero, which removes
-their controllers (``JointActuator.set_controller_gains``: "Setting both gains to zero will
-remove the controller"), instead of removing and re-adding the actuators: the actuator order
-and the effort limits stay as the joint table has them. Their command is then the actuation
-input alone, and the plant clamps it to the effort limit, 3-4.5 N m, the manual's peak torques
-(both checked in tests/control/test_full_robot.py).
-
-The waist's reference is clamped to its joint limit (0 deg, 1 deg inside the manual's -1):
-the stand-up ends with the trunk 0.7 deg behind the vertical.
+HOAP-3 stands on the floor (a robot scenario's plant config and directives, given by the
+caller) and tracks the chapter-5 stand-up in joint space, from a deep crouch: ``pd`` (every
+joint under the in-plant PD) or ``pid`` / ``fopid`` (the reduced model's gain-scheduled
+controller drives the hip, knee and ankle pitch of both legs through the actuation input; the
+other joints keep their PD), nominal and with a payload on the trunk. `BuildFullRobotLoop`,
+`simulate_full_robot`; the pendulum <-> robot maps (angles ``q1 = -a``, ``q2 = -a - k``,
+``q3 = -a - k - h + w``; torques ``tau = -u / 2`` per leg, ``u_i = sum_{j>=i} Q_j`` of eq.
+2.34) are ``MatrixGain`` systems.
+Derivations and findings: docs/chapter5.md#the-full-robot-loop
 
 No ``from __future__ import annotations`` here: ``FullRobotConfig`` is loaded from YAML.
 """

@@ -153,8 +153,11 @@ def validate_scenario(s: Scenario, where: str) -> None:
     """Checks the values Drake's loader cannot: ranges, names, postures; then the task's own."""
     from hoap_drake.scenarios.tasks import task_module
 
-    if not s.simulation_duration > 0 or not math.isfinite(s.simulation_duration):
-        raise ConfigError(f"{where}: simulation_duration must be a positive number of seconds, "
+    module = task_module(s.task)
+    least = "> 0" if module.USES_ROBOT else ">= 0"
+    if not (s.simulation_duration > 0 if module.USES_ROBOT else s.simulation_duration >= 0) \
+            or not math.isfinite(s.simulation_duration):
+        raise ConfigError(f"{where}: simulation_duration must be a number of seconds {least}, "
                           f"got {s.simulation_duration}")
     if not s.log_period > 0:
         raise ConfigError(f"{where}: log_period must be positive, got {s.log_period}")
@@ -179,7 +182,6 @@ def validate_scenario(s: Scenario, where: str) -> None:
         except RuntimeError as e:
             raise ConfigError(f"{where}: directives[{k}].add_model.file: "
                               f"{' '.join(str(e).split()).removeprefix('error: ')}") from e
-    module = task_module(s.task)
     if module.USES_ROBOT:
         names = model_names(s)
         if s.ground_model and s.ground_model not in names:
