@@ -22,8 +22,6 @@ __all__ = ["add_subcommands"]
 
 
 def _cmd_approx(args) -> int:
-    import numpy as np
-
     from hoap_drake.control import fractional as fr
 
     alpha = fr.check_order(args.alpha)
@@ -62,34 +60,15 @@ def _cmd_approx(args) -> int:
         print(f"{method:10s} {e.max_magnitude_db:8.3f} dB {e.max_phase_deg:8.2f} deg "
               f"{e.slope_db_per_decade:8.2f} {e.mean_phase_deg:8.2f}  {disc_txt:28s} {note}")
     if args.plot:
-        import matplotlib
+        from hoap_drake.control.figures import plot_approximations
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        from hoap_drake.io import save_figure_atomic
-
-        w = np.logspace(math.log10(lo) - 1, math.log10(hi) + 1, 300)
-        fig, axes = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
-        h = (1j * w) ** alpha
-        axes[0].semilogx(w, 20 * np.log10(np.abs(h)), "k", lw=2, label="exact")
-        axes[1].semilogx(w, np.degrees(np.angle(h)), "k", lw=2)
-        for method, zpk in curves.items():
-            hz = fr.frequency_response(zpk, w)
-            axes[0].semilogx(w, 20 * np.log10(np.abs(hz)), label=method)
-            axes[1].semilogx(w, np.degrees(np.angle(hz)))
-        axes[0].set_ylabel("dB")
-        axes[1].set_ylabel("deg")
-        axes[1].set_xlabel("rad/s")
-        axes[0].legend()
-        save_figure_atomic(fig, Path(args.plot))
-        plt.close(fig)
+        plot_approximations(alpha, curves, lo, hi, Path(args.plot))
         print(f"wrote {args.plot}")
     return 0
 
 
 def _cmd_seeds(args) -> int:
-    from hoap_drake.control import experiment
+    from hoap_drake.control.seed_study import seed_study
     from hoap_drake.io import write_json_atomic
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
     from hoap_drake.scenarios.fractional import FractionalTask
@@ -103,7 +82,7 @@ def _cmd_seeds(args) -> int:
                           f"!FractionalTask, not !{type(scenario.task).__name__}")
     config = scenario.task
     seeds = list(range(args.first, args.first + args.seeds))
-    study = experiment.seed_study(config, seeds, quiet=args.quiet)
+    study = seed_study(config, seeds, quiet=args.quiet)
     for kind, s in study["summary"].items():
         print(f"{kind:6s}: regions with mass margin >= load {s['regions_with_margin_at_least_load']}"
               f"/{s['regions']}, median margin {s['median_mass_margin_kg']:.2f} kg, overloaded "

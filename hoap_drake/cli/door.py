@@ -2,10 +2,12 @@
 
     hoap-drake door demos --out DIR [--seed N]
         write the synthetic door-opening demonstrations (9 participants x 10 trials) to DIR
-    hoap-drake door learn [DEMOS_DIR] --out DIR [--seed N] [--quiet]
+    hoap-drake door learn [DEMOS_DIR] --out DIR [--config SCENARIO] [--seed N] [--set F=V]
         GMR per behaviour (Binary Merging, BIC for comparison), the behaviour selector, the
-        human reward profile, the robot's imitation and innovation; with no DEMOS_DIR the
-        synthetic set is generated first into DIR/demos
+        human reward profile, the robot's imitation and innovation, with the task.learning
+        section and the seed (derived from random_seed) of a door scenario (default: the
+        shipped `door`), so the command learns the plan that scenario's run learns; with no
+        DEMOS_DIR (and no task.demos_dir) the synthetic set is generated first into DIR/demos
 
 ``learn`` writes DIR/summary.json, DIR/plan_imitation.json, DIR/plan_innovation.json
 (``DoorPlan.save``), DIR/selector.json (the robot-scaled selector) and DIR/plots/fig_4_7.png
@@ -17,6 +19,7 @@ behaviour changes dotted; drawn by ``hoap_drake.learning.door.figures``). Bad in
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -52,7 +55,6 @@ def _cmd_demos(args) -> int:
 
 
 def _cmd_learn(args) -> int:
-    from hoap_drake.learning.door.config import DoorLearnConfig
     from hoap_drake.learning.door.files import write_learned
     from hoap_drake.learning.door.learn import learn_door
     from hoap_drake.learning.door.figures import (
@@ -61,18 +63,26 @@ def _cmd_learn(args) -> int:
         plot_selector_matrix,
     )
 
+    from hoap_drake.cli.scenarios import load_with_overrides
+    from hoap_drake.scenarios.door import DoorTask, learning_config
+
     out = _out_dir(args)
-    config = DoorLearnConfig(seed=int(args.seed))
+    sets = list(args.set)
     if args.participants is not None:
-        config.demo_participants = int(args.participants)
+        sets.append(f"task.learning.demo_participants={int(args.participants)}")
     if args.trials is not None:
-        config.demo_trials = int(args.trials)
+        sets.append(f"task.learning.demo_trials={int(args.trials)}")
     if args.generations is not None:
-        config.de_generations = int(args.generations)
-        config.global_generations = int(args.generations)
-    config.validate()
+        sets += [f"task.learning.de_generations={int(args.generations)}",
+                 f"task.learning.global_generations={int(args.generations)}"]
+    name, scenario = load_with_overrides(args.config, seed=args.seed, sets=sets)
+    if not isinstance(scenario.task, DoorTask):
+        raise ConfigError(f"--config {args.config}: door learn reads a scenario with task: "
+                          f"!DoorTask, not !{type(scenario.task).__name__}")
+    config = learning_config(scenario)
+    demos_dir = args.demos_dir or scenario.task.demos_dir or None
     t0 = time.perf_counter()
-    res = learn_door(None if args.demos_dir is None else Path(args.demos_dir), config,
+    res = learn_door(None if demos_dir is None else Path(demos_dir).expanduser(), config,
                      out_dir=out, quiet=args.quiet)
     trajectories = res.trajectories
     plots = out / "plots"
@@ -83,7 +93,10 @@ def _cmd_learn(args) -> int:
     names = [b for b, _ in res.episodes]
     summary = {
         "command": "door learn",
-        "seed": int(args.seed),
+        "config": name,
+        "seed": scenario.random_seed,
+        "learning_seed": config.seed,
+        "learning_config": dataclasses.asdict(config),
         "demonstrations": res.info["demonstrations"],
         "selector_agreement": res.info["selector_agreement"],
         "gmm_components": res.info["gmm_components"],
@@ -134,7 +147,16 @@ def add_subcommands(subparsers) -> None:
     learn.add_argument("demos_dir", nargs="?", default=None,
                        help="folder of demonstrations (default: generate the synthetic set)")
     learn.add_argument("--out", required=True, help="output folder")
-    learn.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    learn.add_argument("--config", default="door",
+                       help="the scenario whose task.learning section (and random_seed) to "
+                            "learn with: a shipped name or a .yaml path (default: door), so "
+                            "that the command learns the plan the scenario's run learns")
+    learn.add_argument("--seed", type=int, default=None,
+                       help="override the scenario's random_seed (the learning's seed is "
+                            "derived from it)")
+    learn.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                       help="override a field of the scenario, e.g. "
+                            "task.learning.de_generations=5 (repeatable)")
     learn.add_argument("--participants", type=int, default=None,
                        help="synthetic set only: participants (default 9)")
     learn.add_argument("--trials", type=int, default=None,

@@ -11,8 +11,10 @@
 - `pendulum_loop`: the triple pendulum under the scheduled controller in Drake, and the
   stability criterion;
 - `tuning`: Differential Evolution of the gains per region;
-- `experiment`: the `fractional` scenario kind (robustness to model mismatch, sweep, plots);
+- `experiment`: the fractional experiment (robustness to model mismatch, sweep) behind the
+  `FractionalTask`; `figures`: its plots;
 - `full_robot`: the controller on HOAP-3's MultibodyPlant;
-- `parallel`: the pluggable map (serial, process pool, or any distributed executor's map);
-- `commands`, `bench`: CLI subcommands and benchmarks.
+- `parallel`: the pluggable map (serial, process pool, or any distributed executor's map).
+
+Its commands are in `hoap_drake.cli.control`, its benchmarks in `hoap_drake.bench.control`.
 """

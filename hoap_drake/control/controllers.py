@@ -419,7 +419,7 @@ class PyFractionalPidController(LeafSystem):
 
     Same ports, units and sampled semantics (periodic discrete update ``s <- A s + B [q_ref;
     x]``, output ``C s + u_offset``). It exists to measure what a Python controller costs per
-    step against the C++ ``LinearSystem`` (``hoap_drake.control.bench``) and to check the two
+    step against the C++ ``LinearSystem`` (``hoap_drake.bench.control``) and to check the two
     agree (tests/control/test_controllers.py).
     """
 

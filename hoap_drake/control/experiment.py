@@ -1,34 +1,13 @@
-"""The ``fractional`` scenario kind: thesis chapter 5's robustness experiment and more.
+"""Chapter 5's robustness experiment on the triple pendulum (`FractionalTask`, `run`).
 
-``hoap-drake run fractional`` (``sims/fractional.yaml``, first key ``kind: fractional``):
-
-1. Reference and regions: the 6 s stand-up (``reference.standup_reference``) split into three
-   2 s regions; each region linearised at its middle posture with Drake's ``Linearize``
-   (eq. 5.15-5.16).
-2. Tuning: Differential Evolution of a MIMO PID and a MIMO PI^lambda D^mu per region
-   (``tuning``), 50 generations, explicit seeds (spawned from ``random_seed``), through the
-   configured ``map`` (serial or a process pool).
-3. Robustness (thesis 5.1, fig. 5.7-5.9): the nonlinear triple pendulum (table 3.1) tracks the
-   stand-up under each gain-scheduled controller, nominal and with ``load.added_mass`` (1 kg)
-   on every link. Per controller, load and joint: RMS and peak tracking error, peak torque, and
-   the verdict of the stability criterion of ``pendulum_loop`` (a joint is unstable when its
-   error exceeds ``stability.max_error``, 0.1 rad, or the state stops being finite). Alongside,
-   the frozen-region criterion: the spectral radius of each region's discrete closed loop on
-   the (overloaded) plant's linearisation, and each region controller's *mass margin*, the
-   largest mass added to every link (scanned in ``stability.mass_margin_step`` steps up to
-   ``stability.mass_margin_max``) below which every scanned loop is stable.
-4. Sweep beyond the thesis: added mass (0-2 kg per link) x link-length scale (+-30 %), each
-   grid point a nonlinear run per controller; success rate = share of stable runs.
-5. Full robot (``full_robot``): HOAP-3's MultibodyPlant under in-plant PD and under the reduced
-   model's controllers, nominal and with a payload on the trunk.
-6. Outputs (atomic): ``summary.json`` (``success`` = both controllers stable on the nominal
-   plant, i.e. the tuning produced working controllers; the robustness findings are metrics),
-   ``logs.npz``, ``plots/`` (fig. 5.7-5.9, tracking errors, Bode plots of every approximation
-   against the exact operator, DE convergence, the sweep's maps, the full-robot runs) and
-   ``recording.html`` (the loaded full-robot fractional run, when recorded).
-
-``--duration`` rescales the stand-up (and its regions) to that length; ``--seed`` replaces
-``random_seed``.
+Reference and regions (the 6 s stand-up in three regions, each linearised with Drake's
+``Linearize``, eq. 5.15-5.16); DE tuning of a MIMO PID and a MIMO PI^lambda D^mu per region;
+robustness runs nominal and with 1 kg per link (thesis 5.1, fig. 5.7-5.9) with the stability
+criteria (tracking error, frozen-region spectral radius, mass margins); a mass x length
+mismatch sweep; the reduced-model gains on the full robot (`full_robot`). Writes
+``summary.json``, ``logs.npz``, ``plots/`` and the recording. The scenario layer gives it the
+task interface (`hoap_drake.scenarios.fractional`).
+Derivations and findings: docs/chapter5.md#the-fractional-experiment
 
 No ``from __future__ import annotations`` here: the config dataclasses are loaded by
 ``pydrake.common.yaml.yaml_load_typed``, which needs real type objects.
@@ -54,6 +33,7 @@ from hoap_drake.control.controllers import (
     FopidGains,
     rational_approximation,
 )
+from hoap_drake.control.figures import experiment_plots
 from hoap_drake.control.full_robot import FullRobotConfig
 from hoap_drake.control.parallel import make_map, progress_map
 from hoap_drake.control.pendulum_loop import BuildPendulumLoop, simulate_pendulum_loop
@@ -69,7 +49,6 @@ from hoap_drake.control.tuning import TuningConfig, TuningResult, region_problem
 from hoap_drake.errors import ConfigError, HoapDrakeError
 from hoap_drake.io import (
     run_summary,
-    save_figure_atomic,
     write_json_atomic,
     write_npz_atomic,
     write_text_atomic,
@@ -78,8 +57,6 @@ from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
 
 __all__ = [
     "FractionalTask",
-    "load",
-    "describe",
     "run",
     "Setup",
     "prepare",
@@ -92,7 +69,6 @@ log = logging.getLogger(__name__)
 
 KINDS = ("pid", "fopid")
 LABELS = {"pid": "PID", "fopid": "PI^lambda D^mu"}
-PLOT_LABELS = {"pid": "PID", "fopid": r"PI$^\lambda$D$^\mu$"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,7 +318,7 @@ class LoopTask:
     keep_logs: bool = True
 
 
-def _loop_task(task: LoopTask):
+def loop_task(task: LoopTask):
     reference = reference_from_knots(task.knot_times, task.knots)
     loop = BuildPendulumLoop(task.params, reference, task.gains, task.schedule,
                              task.approximation, task.dt, model_params=task.model_params)
@@ -352,7 +328,7 @@ def _loop_task(task: LoopTask):
     return run_.summary()
 
 
-def _loop_tasks(setup: Setup, gains: dict, cases: list, keep_logs: bool) -> list:
+def loop_tasks(setup: Setup, gains: dict, cases: list, keep_logs: bool) -> list:
     c = setup.config
     tasks = []
     for label, kind, params in cases:
@@ -415,9 +391,9 @@ def run_sweep(setup: Setup, gains: dict, mapper=map, quiet: bool = True) -> dict
             grid.append((float(dm), float(scale)))
             for kind in KINDS:
                 cases.append((f"{kind} +{dm:g} kg x{scale:g}", kind, params))
-    tasks = _loop_tasks(setup, gains, cases, keep_logs=False)
+    tasks = loop_tasks(setup, gains, cases, keep_logs=False)
     start = time.perf_counter()
-    results = progress_map(mapper, _loop_task, tasks, desc="sweep", quiet=quiet)
+    results = progress_map(mapper, loop_task, tasks, desc="sweep", quiet=quiet)
     wall = time.perf_counter() - start
     out = {"added_mass_kg": list(c.sweep.added_mass), "length_scale": list(c.sweep.length_scale),
            "wall_time_s": wall, "runs_per_s": len(tasks) / wall if wall > 0 else None,
@@ -471,11 +447,13 @@ def approximation_report(setup: Setup, gains: dict) -> dict:
 # The run
 # --------------------------------------------------------------------------------------------
 def run(config: FractionalTask, name: str, out_dir, *, seed: int, robot_scenario=None,
-        duration: float | None = None, quiet: bool = True, record: bool | None = None) -> dict:
+        duration: float | None = None, quiet: bool = True, record: bool | None = None,
+        summary_seeds: dict | None = None) -> dict:
     """Run the experiment and write its outputs into ``out_dir``; return the summary.
 
     `robot_scenario` is the loaded robot scenario of ``full_robot.scenario`` (needed when
-    ``full_robot.enabled``); `duration` rescales the stand-up (None: ``reference.duration``)."""
+    ``full_robot.enabled``); `duration` rescales the stand-up (None: ``reference.duration``);
+    `summary_seeds` (the run's seed root and derived seeds) go into the summary."""
     start = time.perf_counter()
     out_dir = Path(out_dir)
     setup = prepare(config, seed, duration)
@@ -487,7 +465,7 @@ def run(config: FractionalTask, name: str, out_dir, *, seed: int, robot_scenario
 
     cases = [(f"{kind} {load}", kind, setup.nominal if load == "nominal" else setup.overloaded)
              for kind in KINDS for load in ("nominal", "overloaded")]
-    runs_list = progress_map(mapper, _loop_task, _loop_tasks(setup, gains, cases, True),
+    runs_list = progress_map(mapper, loop_task, loop_tasks(setup, gains, cases, True),
                              desc="robustness runs", quiet=quiet)
     runs = {kind: {} for kind in KINDS}
     for (label, kind, _), r in zip(cases, runs_list):
@@ -520,10 +498,11 @@ def run(config: FractionalTask, name: str, out_dir, *, seed: int, robot_scenario
                    + "; ".join(runs[k]["nominal"].failure or "" for k in KINDS
                                if not runs[k]["nominal"].stable))
     wall = time.perf_counter() - start
-    summary = run_summary(name, setup.seed, wall_time_s=wall, failure=failure, metrics=metrics,
-                          kind="fractional")
+    seeds = summary_seeds or {"root": setup.seed}
+    summary = run_summary(name, seeds["root"], wall_time_s=wall, failure=failure,
+                          metrics=metrics, kind="fractional", seeds=seeds)
     plots = out_dir / "plots"
-    _plots(setup, tuned, runs, sweep, full, plots)
+    experiment_plots(setup, tuned, runs, sweep, full, plots)
     _write_logs(out_dir / "logs.npz", setup, runs, full)
     if recording_html is not None:
         write_text_atomic(out_dir / "recording.html", recording_html)
@@ -624,178 +603,3 @@ def _write_logs(path: Path, setup: Setup, runs: dict, full) -> None:
             arrays[f"{key}_q_ref"] = r.q_ref
     arrays["region_boundaries"] = np.asarray(setup.boundaries)
     write_npz_atomic(path, **arrays)
-
-
-def _plots(setup: Setup, tuned, runs, sweep, full, folder: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    colors = {"pid": "tab:red", "fopid": "tab:green"}
-    t_ref = np.linspace(0.0, setup.reference.duration, 601)
-    q_ref = np.degrees(setup.reference.sample(t_ref)[0])
-    for j in range(3):
-        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-        for ax, load in zip(axes, ("nominal", "overloaded")):
-            ax.plot(t_ref, q_ref[:, j], color="tab:blue", lw=2, label="reference")
-            for kind in KINDS:
-                r = runs[kind][load]
-                verdict = "stable" if r.joint_stable[j] else "unstable"
-                ax.plot(r.t, np.degrees(r.q[:, j]), color=colors[kind], lw=1,
-                        label=f"{PLOT_LABELS[kind]} ({verdict})")
-            for b in setup.boundaries[1:-1]:
-                ax.axvline(b, color="red", ls=":", lw=1)
-            lo, hi = q_ref[:, j].min(), q_ref[:, j].max()
-            pad = max(5.0, 0.3 * (hi - lo))
-            ax.set_ylim(lo - pad, hi + pad)
-            ax.set_title(f"joint {j + 1}, {load}")
-            ax.set_xlabel("t (s)")
-            ax.legend(fontsize=7, loc="best")
-        axes[0].set_ylabel(f"q{j + 1} (deg, from the vertical)")
-        fig.suptitle(f"thesis fig. 5.{7 + j}: joint {j + 1}")
-        save_figure_atomic(fig, folder / f"fig5_{7 + j}_joint{j + 1}.png")
-        plt.close(fig)
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-    for ax, load in zip(axes, ("nominal", "overloaded")):
-        for kind in KINDS:
-            r = runs[kind][load]
-            err = np.abs(r.q_ref - r.q)
-            for j in range(3):
-                ax.semilogy(r.t, np.maximum(err[:, j], 1e-9), color=colors[kind],
-                            lw=0.8, ls=("-", "--", ":")[j],
-                            label=f"{PLOT_LABELS[kind]} joint {j + 1}")
-        ax.axhline(setup.config.stability.max_error, color="k", lw=0.8)
-        ax.set_title(f"|tracking error|, {load}")
-        ax.set_xlabel("t (s)")
-        ax.legend(fontsize=6, ncol=2)
-    axes[0].set_ylabel("rad")
-    save_figure_atomic(fig, folder / "tracking_errors.png")
-    plt.close(fig)
-
-    _bode_plots(setup, tuned, folder, plt)
-
-    fig, ax = plt.subplots(figsize=(6, 3.8))
-    for kind in KINDS:
-        for i, r in enumerate(tuned[kind]):
-            ax.semilogy(np.arange(1, len(r.history) + 1), r.history, color=colors[kind],
-                        ls=("-", "--", ":")[i % 3], label=f"{PLOT_LABELS[kind]} region {i}")
-    ax.set_xlabel("generation")
-    ax.set_ylabel("best fitness (ISE, rad^2 s)")
-    ax.legend(fontsize=7)
-    save_figure_atomic(fig, folder / "de_convergence.png")
-    plt.close(fig)
-
-    if sweep is not None:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-        for ax, kind in zip(axes, KINDS):
-            grid = np.array(sweep[kind]["stable"], dtype=float)
-            ax.imshow(grid, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
-            ax.set_xticks(range(len(sweep["length_scale"])), [f"{v:g}" for v in sweep["length_scale"]])
-            ax.set_yticks(range(len(sweep["added_mass_kg"])), [f"{v:g}" for v in sweep["added_mass_kg"]])
-            ax.set_xlabel("link length scale")
-            ax.set_ylabel("added mass per link (kg)")
-            ax.set_title(f"{PLOT_LABELS[kind]}: {100 * sweep[kind]['success_rate']:.0f} % stable")
-        save_figure_atomic(fig, folder / "sweep.png")
-        plt.close(fig)
-
-    if full:
-        fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
-        for j, ax in enumerate(axes):
-            ax.plot(t_ref, q_ref[:, j], color="tab:blue", lw=2, label="reference")
-            for (mode, load), r in full.items():
-                ax.plot(r.t, np.degrees(r.q_pend[:, j]), lw=1,
-                        ls="-" if load == "nominal" else "--",
-                        label=f"{mode} {load}{' (fell)' if r.fell else ''}")
-            lo, hi = q_ref[:, j].min(), q_ref[:, j].max()
-            ax.set_ylim(lo - 15, hi + 15)
-            ax.set_title(f"HOAP-3, pendulum angle q{j + 1}")
-            ax.set_xlabel("t (s)")
-        axes[0].set_ylabel("deg")
-        axes[0].legend(fontsize=6)
-        save_figure_atomic(fig, folder / "full_robot.png")
-        plt.close(fig)
-
-
-def _bode_plots(setup: Setup, tuned, folder: Path, plt) -> None:
-    cfg = setup.config.approximation
-    dt = setup.dt
-    w = np.logspace(math.log10(cfg.w_lo) - 1, math.log10(min(cfg.w_hi * 3, 0.9 * math.pi / dt)), 200)
-    orders = [("lambda", -r.gains.lam, i) for i, r in enumerate(tuned["fopid"])]
-    orders += [("mu", r.gains.mu, i) for i, r in enumerate(tuned["fopid"])]
-    for name in ("lambda", "mu"):
-        rows = [o for o in orders if o[0] == name]
-        fig, axes = plt.subplots(2, len(rows), figsize=(4.2 * len(rows), 6), squeeze=False)
-        for col, (_, alpha, region) in enumerate(rows):
-            exact = (1j * w) ** alpha
-            curves = {"exact": exact}
-            for method in ("oustaloup", "fit"):
-                ap = rational_approximation(alpha, cfg, method, checked=False)
-                curves[f"{method} (continuous)"] = fr.frequency_response(ap.zpk, w)
-                disc = fr.zpk_to_cascade(fr.tustin(ap.zpk, dt, prewarp=cfg.prewarp))
-                curves[f"{method} (Tustin, {dt * 1e3:g} ms)"] = fr.discrete_frequency_response(disc, w)
-            gl = fr.gl_fir_state_space(alpha, dt, cfg.gl_taps)
-            curves[f"Grunwald-Letnikov FIR ({cfg.gl_taps} taps)"] = fr.discrete_frequency_response(gl, w)
-            for label, h in curves.items():
-                style = dict(lw=2.2, color="k") if label == "exact" else dict(lw=1)
-                axes[0, col].semilogx(w, 20 * np.log10(np.abs(h)), label=label, **style)
-                axes[1, col].semilogx(w, np.degrees(np.angle(h)), label=label, **style)
-            for ax in axes[:, col]:
-                ax.axvspan(cfg.w_lo, cfg.w_hi, color="0.9", zorder=-1)
-            axes[0, col].set_title(f"s^{alpha:+.2f} ({name}, region {region})")
-            axes[1, col].set_xlabel("rad/s")
-        axes[0, 0].set_ylabel("magnitude (dB)")
-        axes[1, 0].set_ylabel("phase (deg)")
-        axes[0, 0].legend(fontsize=6)
-        save_figure_atomic(fig, folder / f"bode_{name}.png")
-        plt.close(fig)
-
-
-# --------------------------------------------------------------------------------------------
-# Seed study: how much of the verdict is the DE run's luck
-# --------------------------------------------------------------------------------------------
-def seed_study(config: FractionalTask, seeds: list[int], *, quiet: bool = True,
-               nonlinear: bool = True) -> dict:
-    """Tune with each seed and record, per controller, the overloaded runs' verdicts and the
-    region mass margins. Returns ``{"seeds": [...], "per_seed": [...], "summary": {...}}``."""
-    mapper = make_map(config.parallel.map, config.parallel.workers)
-    per_seed = []
-    for s in seeds:
-        setup = prepare(config, seed=s)
-        tuned = tune_all(setup, mapper, quiet)
-        gains = {kind: [r.gains for r in tuned[kind]] for kind in KINDS}
-        entry = {"seed": int(s), "nominal_ise": {k: [r.ise for r in tuned[k]] for k in KINDS},
-                 "orders": [[r.gains.lam, r.gains.mu] for r in tuned["fopid"]]}
-        entry["mass_margin_kg"] = {
-            kind: [round(mass_margin(setup, g, p, config.stability.mass_margin_step,
-                                     config.stability.mass_margin_max), 6)
-                   for g, p in zip(gains[kind], setup.points)] for kind in KINDS}
-        entry["frozen_overloaded_stable"] = {
-            kind: [bool(r < 1.0) for r in frozen_spectral_radii(setup, gains[kind],
-                                                                 setup.overloaded)]
-            for kind in KINDS}
-        if nonlinear:
-            cases = [(f"{kind} overloaded", kind, setup.overloaded) for kind in KINDS]
-            runs_ = progress_map(mapper, _loop_task, _loop_tasks(setup, gains, cases, False),
-                                 desc="overloaded runs", quiet=quiet)
-            entry["overloaded_run"] = {kind: r for kind, r in zip(KINDS, runs_)}
-        per_seed.append(entry)
-        log.info("seed %d: %s", s, entry["mass_margin_kg"])
-    added = float(np.mean(config.load.added_mass))
-    summary = {}
-    for kind in KINDS:
-        margins = [m for e in per_seed for m in e["mass_margin_kg"][kind]]
-        summary[kind] = {
-            "regions_with_margin_at_least_load": int(sum(m >= added for m in margins)),
-            "regions": len(margins),
-            "median_mass_margin_kg": float(np.median(margins)),
-            "frozen_overloaded_stable_regions": int(sum(
-                v for e in per_seed for v in e["frozen_overloaded_stable"][kind])),
-        }
-        if nonlinear:
-            summary[kind]["overloaded_runs_stable"] = int(sum(
-                e["overloaded_run"][kind]["stable"] for e in per_seed))
-            summary[kind]["runs"] = len(per_seed)
-    return {"seeds": [int(s) for s in seeds], "load_kg": list(config.load.added_mass),
-            "per_seed": per_seed, "summary": summary}

@@ -146,3 +146,30 @@ def _bode_plots(setup, tuned, folder: Path, plt) -> None:
 # --------------------------------------------------------------------------------------------
 # Seed study: how much of the verdict is the DE run's luck
 # --------------------------------------------------------------------------------------------
+
+
+def plot_approximations(alpha: float, curves: dict, lo: float, hi: float, path: Path) -> Path:
+    """Bode plot of s^alpha against its rational approximations (`curves`: method -> zpk), a
+    decade beyond the band [lo, hi] rad/s on each side; written to `path`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    w = np.logspace(math.log10(lo) - 1, math.log10(hi) + 1, 300)
+    fig, axes = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
+    h = (1j * w) ** alpha
+    axes[0].semilogx(w, 20 * np.log10(np.abs(h)), "k", lw=2, label="exact")
+    axes[1].semilogx(w, np.degrees(np.angle(h)), "k", lw=2)
+    for method, zpk in curves.items():
+        hz = fr.frequency_response(zpk, w)
+        axes[0].semilogx(w, 20 * np.log10(np.abs(hz)), label=method)
+        axes[1].semilogx(w, np.degrees(np.angle(hz)))
+    axes[0].set_ylabel("dB")
+    axes[1].set_ylabel("deg")
+    axes[1].set_xlabel("rad/s")
+    axes[0].set_title(f"s^{alpha:g} and its rational approximations")
+    axes[0].legend()
+    out = save_figure_atomic(fig, Path(path))
+    plt.close(fig)
+    return out

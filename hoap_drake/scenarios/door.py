@@ -20,47 +20,28 @@ import json
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from hoap_drake.errors import ConfigError, DataError, HoapDrakeError  # noqa: E402
-from hoap_drake.io import save_figure_atomic  # noqa: E402
-from hoap_drake.learning.door.config import DoorLearnConfig  # noqa: E402
-from hoap_drake.learning.door.plan import BEHAVIOURS, DoorPlan, load_door_plan  # noqa: E402
-from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix  # noqa: E402
-from hoap_drake.robot.hoap3 import (  # noqa: E402
-    GRASP_POINT_H,
-    hand_link_name,
-    posture,
-    posture_vector,
-)
-from hoap_drake.scenarios.door_control import (  # noqa: E402
-    AddDoorArmController,
-    AddDoorTaskState,
-    DoorTimeline,
-)
-from hoap_drake.scenarios.prepare import hash_files  # noqa: E402
-from hoap_drake.scenarios.station import Station, TaskHandles  # noqa: E402
-from hoap_drake.scenarios.walk import initial_joint_angles  # noqa: E402
-from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots  # noqa: E402
-from hoap_drake.walking.footsteps import (  # noqa: E402
-    FootstepSequence,
-    GaitConfig,
-    plan_through_poses,
-)
-from hoap_drake.walking.planner import PlannerConfig  # noqa: E402
-from hoap_drake.walking.stack import AddWalkingStack, WalkingStack  # noqa: E402
+from hoap_drake.errors import ConfigError, DataError, HoapDrakeError
+from hoap_drake.learning.door.config import DoorLearnConfig
+from hoap_drake.learning.door.plan import DoorPlan, load_door_plan
+from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix
+from hoap_drake.robot.hoap3 import GRASP_POINT_H, hand_link_name, posture, posture_vector
+from hoap_drake.scenarios.door_control import AddDoorArmController, AddDoorTaskState, DoorTimeline
+from hoap_drake.scenarios.door_metrics import door_failure, door_metrics, door_plots
+from hoap_drake.scenarios.prepare import hash_files
+from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.task_defaults import nothing_needed as needs  # noqa: F401
+from hoap_drake.scenarios.walk import initial_joint_angles
+from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots
+from hoap_drake.seeds import derive_seeds
+from hoap_drake.walking.footsteps import FootstepSequence, GaitConfig, plan_through_poses
+from hoap_drake.walking.planner import PlannerConfig
+from hoap_drake.walking.stack import AddWalkingStack, WalkingStack
 
 NAME = "door"
 USES_ROBOT = True
 STANDALONE = False
-#: Online-selector runs shorter than this are left out of ``behaviour_sequence``, s.
-MIN_RUN_S = 0.25
-#: The door panel's width (models/door.sdf), m, for the top-view plot.
-PANEL_WIDTH = 0.44
 
 
 @dataclasses.dataclass
@@ -90,7 +71,8 @@ class DoorTask:
         `door_control.PULL_ARM_MODES`.
       pass_margin: the clearance the robot needs on top of its width to pass the door, m (the
         simulation's criterion; the learning's own margin is ``learning.pass_margin``).
-      learning: the door learning's settings (`hoap-drake door learn --config` reads them too).
+      learning: the door learning's settings (`hoap-drake door learn --config` reads them too);
+        its seed is derived from the scenario's ``random_seed`` (`learning_config`).
     """
 
     plan: str = ""
@@ -165,6 +147,10 @@ def validate(scenario, where: str) -> None:
     except HoapDrakeError as e:
         raise ConfigError(f"{where}.gait: {e}") from e
     d.planner.validate(f"{where}.planner")
+    if d.learning.seed != DoorLearnConfig().seed:
+        raise ConfigError(f"{where}.learning.seed: the door learning's seed is derived from the "
+                          "scenario's random_seed (one seed root); remove learning.seed and set "
+                          "random_seed")
     try:
         d.learning.validate()
     except HoapDrakeError as e:
@@ -175,10 +161,6 @@ def describe(scenario) -> str:
     return scenario.description or "HOAP-3 opens a door"
 
 
-def needs(scenario) -> str | None:
-    return None
-
-
 def door_pass_angle(scenario) -> float:
     """The least door angle (rad) that lets HOAP-3 pass, with the simulation's
     `pass_margin` (`hoap_drake.learning.door.robot.pass_angle` on the model's width and the
@@ -187,6 +169,12 @@ def door_pass_angle(scenario) -> float:
 
     d = scenario.task
     return pass_angle(robot_body(d.learning), robot_door(), d.pass_margin)
+
+
+def learning_config(scenario) -> DoorLearnConfig:
+    """The task's learning settings with the seed derived from the scenario's random_seed."""
+    return dataclasses.replace(scenario.task.learning,
+                               seed=derive_seeds(scenario.random_seed).door_learning)
 
 
 def prepare(scenario, context) -> DoorPrepared:
@@ -215,12 +203,13 @@ def prepare(scenario, context) -> DoorPrepared:
     from pydrake.common.yaml import yaml_dump_typed
 
     demos = Path(d.demos_dir).expanduser() if d.demos_dir else None
-    inputs = {"demos": hash_files(demos), "learning": yaml_dump_typed(d.learning)}
+    learning = learning_config(scenario)
+    inputs = {"demos": hash_files(demos), "learning": yaml_dump_typed(learning)}
 
     def learn():
         from hoap_drake.learning.door.learn import learn_door
 
-        result = learn_door(demos, d.learning, quiet=True)
+        result = learn_door(demos, learning, quiet=True)
         return {"imitation": result.imitation, "innovation": result.innovation,
                 "selector": result.selector, "task": result.task}
 
@@ -438,174 +427,5 @@ def plots(handles, logs: dict, plots_dir) -> list:
                                                                                  plots_dir)
 
 
-# ---------------------------------------------------------------------------------------------
-# Metrics and plots
-
-def _runs(labels: np.ndarray, t: np.ndarray) -> list[tuple[int, float, float]]:
-    """Runs of equal labels: (label, start, end)."""
-    out = []
-    start = 0
-    for k in range(1, len(labels) + 1):
-        if k == len(labels) or labels[k] != labels[start]:
-            out.append((int(labels[start]), float(t[start]), float(t[k - 1])))
-            start = k
-    return out
-
-
-def behaviour_sequence(labels, t, min_run: float = MIN_RUN_S) -> list[str]:
-    """The behaviours in order of a label series, runs shorter than `min_run` left out and
-    repeats merged."""
-    seq = []
-    for b, t0, t1 in _runs(np.asarray(labels).astype(int), np.asarray(t)):
-        if t1 - t0 < min_run:
-            continue
-        if not seq or seq[-1] != BEHAVIOURS[b]:
-            seq.append(BEHAVIOURS[b])
-    return seq
-
-
-def door_metrics(handles, logs: dict) -> dict:
-    """The door metrics of the module docstring."""
-    door = handles.task
-    t = logs["t"]
-    alpha = logs["door_state"][:, 0]
-    executed = np.rint(logs["behaviour_executed"][:, 0]).astype(int)
-    g = door.grasp
-    out = {
-        "plan_source": door.plan.source,
-        "plan_door_angle_deg": math.degrees(door.plan.door_angle),
-        "door_angle_max_deg": float(np.degrees(alpha.max())),
-        "door_angle_final_deg": float(np.degrees(alpha[-1])),
-        "door_pass_angle_deg": math.degrees(door.pass_angle),
-        "door_passable": bool(alpha[-1] >= door.pass_angle),
-        "grasped": g.grasp_time is not None,
-        "grasp_time_s": g.grasp_time,
-        "grasp_distance_m": g.grasp_distance,
-        "release_time_s": g.release_time,
-        "timeline_s": {name: float(v) for name, v in zip(
-            (*BEHAVIOURS, "end"), (door.timeline.approach, door.timeline.grasp,
-                                   door.timeline.pull_back, door.timeline.release,
-                                   door.timeline.end))},
-        "imitation_reward_mean": _means(door.plans.get("imitation")),
-        "innovation_reward_mean": _means(door.plans.get("innovation")),
-    }
-    if g.grasp_time is not None:
-        held = (t >= g.grasp_time) & (t < (g.release_time if g.release_time else np.inf))
-        gap = np.linalg.norm(logs["hand_position"] - _knob_positions(handles, logs), axis=1)
-        out["hand_knob_max_distance_m"] = float(gap[held].max()) if held.any() else None
-    if door.task is not None:
-        out["executed_reward_mean"] = executed_rewards(door.task, logs, executed)
-    if "behaviour_selected" in logs:
-        selected = np.rint(logs["behaviour_selected"][:, 0]).astype(int)
-        out["behaviour_sequence"] = behaviour_sequence(selected, t)
-        out["behaviour_sequence_raw"] = [BEHAVIOURS[b] for b, _, _ in _runs(selected, t)]
-        out["selector_agreement"] = float(np.mean(selected == executed))
-        out["selector_agreement_by_behaviour"] = {
-            BEHAVIOURS[b]: float(np.mean(selected[executed == b] == b))
-            for b in range(4) if np.any(executed == b)}
-    return out
-
-
-def executed_rewards(task, logs: dict, executed: np.ndarray) -> dict:
-    """Per behaviour, the mean reward (eq. 4.15-4.18) of the simulated states while it was
-    executed, scored as the learning scored the plan (`DoorTask.score_states`)."""
-    xi, alpha = logs["xi"], logs["door_state"][:, 0]
-    k_release = np.flatnonzero(executed == BEHAVIOURS.index("release"))
-    released_at = float(alpha[k_release[0]]) if len(k_release) else 0.0
-    out = {}
-    for b, name in enumerate(BEHAVIOURS):
-        m = executed == b
-        if m.any():
-            out[name] = float(np.mean(task.score_states(name, xi[m], alpha[m],
-                                                         door_angle=released_at)))
-    return out
-
-
-def _means(plan: DoorPlan | None):
-    """Per behaviour: the mean reward and each episode's, as the learning scored the plan."""
-    if plan is None:
-        return None
-    return {k: {"mean": float(v), "episodes": list(plan.episode_reward_means.get(k, []))}
-            for k, v in plan.reward_means.items()}
-
-
-def _knob_positions(handles, logs) -> np.ndarray:
-    """The knob's centre in World for each logged door angle."""
-    plant, door = handles.plant, handles.task
-    context = plant.CreateDefaultContext()
-    knob = plant.GetFrameByName("knob", door.door_model)
-    out = np.empty((len(logs["t"]), 3))
-    for k, a in enumerate(logs["door_state"][:, 0]):
-        door.hinge.set_angle(context, float(a))
-        out[k] = knob.CalcPoseInWorld(context).translation()
-    return out
-
-
-def door_failure(metrics: dict) -> str | None:
-    """Why a door run that did not fall still failed, or None."""
-    if not metrics["grasped"]:
-        return "never grasped the knob"
-    if not metrics["door_passable"]:
-        return (f"the door opened to {metrics['door_angle_final_deg']:.1f} deg, less than the "
-                f"{metrics['door_pass_angle_deg']:.1f} deg HOAP-3 needs to pass")
-    return None
-
-
-def door_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
-    """door_angle.png (angle and behaviours over time), door_top_view.png (COM path, hand, the
-    panel at a few angles), door_selector.png (the online selector's probabilities)."""
-    door = handles.task
-    t = logs["t"]
-    alpha = np.degrees(logs["door_state"][:, 0])
-    tl = door.timeline
-    starts = [tl.approach, tl.grasp, tl.pull_back, tl.release]
-    paths = []
-
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(t, alpha, label="door angle")
-    ax.axhline(math.degrees(door.pass_angle), color="k", ls="--", lw=0.8,
-               label="angle to pass")
-    for s, name in zip(starts, BEHAVIOURS):
-        ax.axvline(s, color="0.6", ls=":", lw=0.8)
-        ax.text(s, ax.get_ylim()[1], name, fontsize=7, va="top")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("door angle (deg)")
-    ax.legend(loc="center left", fontsize=8)
-    paths.append(save_figure_atomic(fig, plots_dir / "door_angle.png"))
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(5, 5))
-    xi = logs["xi"]
-    ax.plot(xi[:, 0], xi[:, 1], label="COM (simulated)")
-    ax.plot(xi[:, 3], xi[:, 4], label="hand (simulated)")
-    for name in ("approach", "pull_back"):
-        c = door.plan[name].sample(np.linspace(0, door.plan[name].duration, 100))
-        ax.plot(c[:, 0], c[:, 1], "--", lw=0.8, label=f"COM plan ({name})")
-    for a in np.radians(np.linspace(0, max(alpha.max(), 1.0), 4)):
-        ax.plot([0, PANEL_WIDTH * math.cos(a)], [0, PANEL_WIDTH * math.sin(a)],
-                color="saddlebrown",
-                lw=2, alpha=0.5)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m, door frame)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize=7)
-    paths.append(save_figure_atomic(fig, plots_dir / "door_top_view.png"))
-    plt.close(fig)
-
-    if "behaviour_probabilities" in logs:
-        fig, ax = plt.subplots(figsize=(7, 3.5))
-        for b, name in enumerate(BEHAVIOURS):
-            ax.plot(t, logs["behaviour_probabilities"][:, b], label=name)
-        ax.step(t, logs["behaviour_executed"][:, 0] / 3.0, "k", lw=0.8, where="post",
-                label="executed (index / 3)")
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("P(b | s)")
-        ax.legend(fontsize=7)
-        paths.append(save_figure_atomic(fig, plots_dir / "door_selector.png"))
-        plt.close(fig)
-    return paths
-
-
-__all__ = ["BuildDoorDiagram", "AddGraspConstraint", "DoorHandles", "DoorGrasp", "door_plans",
-           "door_walks", "smooth_poses", "door_metrics", "door_failure", "door_plots",
-           "door_pass_angle", "behaviour_sequence", "executed_rewards"]
+__all__ = ["DoorTask", "build", "prepare", "AddGraspConstraint", "DoorHandles", "DoorGrasp",
+           "door_walks", "smooth_poses", "door_pass_angle", "learning_config"]

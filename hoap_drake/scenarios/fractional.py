@@ -8,6 +8,8 @@ interface, the seed, and the robot scenario of ``full_robot.scenario``. The scen
 from hoap_drake.control.experiment import FractionalTask, validate as validate_experiment
 from hoap_drake.control import experiment
 from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.scenarios.task_defaults import no_preparation as prepare  # noqa: F401
+from hoap_drake.seeds import derive_seeds
 
 __all__ = ["FractionalTask"]
 
@@ -30,10 +32,15 @@ def describe(scenario) -> str:
 
 
 def needs(scenario) -> str | None:
-    return None
+    """The stand-up recording, when the reference's knots come from it."""
+    if scenario.task.reference.knot_times:
+        return None
+    from hoap_drake.robot.recording import load_hoap3_standup
 
-
-def prepare(scenario, context):
+    try:
+        load_hoap3_standup()
+    except HoapDrakeError as e:
+        return f"needs the HOAP-3 stand-up recording for its reference: {e}"
     return None
 
 
@@ -54,7 +61,9 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
     c = scenario.task
     robot = robot_scenario(scenario) if c.full_robot.enabled else None
     duration = scenario.simulation_duration
-    return experiment.run(c, name, out_dir, seed=scenario.random_seed, robot_scenario=robot,
+    seeds = derive_seeds(scenario.random_seed)
+    return experiment.run(c, name, out_dir, seed=seeds.fractional_tuning, robot_scenario=robot,
+                          summary_seeds=seeds.as_dict(),
                           duration=None if duration == c.reference.duration else duration,
                           quiet=options.quiet, record=options.record)
 

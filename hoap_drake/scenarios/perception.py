@@ -21,12 +21,9 @@ import typing
 from pathlib import Path
 
 import numpy as np
-from pydrake.multibody.parsing import ModelDirective
-from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraConfig
-from pydrake.visualization import VisualizationConfig
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError
 from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
@@ -41,6 +38,11 @@ from hoap_drake.perception.ground_truth import compare_boxes, floor_errors, true
 from hoap_drake.perception.pipeline import PipelineConfig
 from hoap_drake.planning.com_path import HOAP3_FOOTPRINT_RADIUS, PathConfig
 from hoap_drake.scenarios.station import AddPlantFromDirectives, make_meshcat
+from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_preparation as prepare,
+    nothing_needed as needs,
+)
+from hoap_drake.seeds import derive_seeds
 
 NAME = "perception"
 USES_ROBOT = False
@@ -134,14 +136,6 @@ def describe(scenario) -> str:
                                     f"{t.camera.width} x {t.camera.height}")
 
 
-def needs(scenario) -> str | None:
-    return None
-
-
-def prepare(scenario, context):
-    return None
-
-
 # ----------------------------------------------------------------------------- the diagram
 
 
@@ -167,8 +161,9 @@ def BuildPerceptionDiagram(s: object, meshcat=None) -> PerceptionHandles:
     # One null LCM bus per name (no traffic: runs are headless), shared by camera and Meshcat.
     buses = ApplyLcmBusConfig({name: None for name in {s.task.camera.lcm_bus,
                                                         s.visualization.lcm_bus}}, builder)
-    sensor, noise = AddRoomCamera(builder, s.task.camera, s.task.noise, s.random_seed, plant, scene_graph,
-                                  lcm_buses=buses)
+    seeds = derive_seeds(s.random_seed)
+    sensor, noise = AddRoomCamera(builder, s.task.camera, s.task.noise, seeds.sensor_noise, plant,
+                                  scene_graph, lcm_buses=buses)
     X_BD = s.task.camera.X_BD.GetDeterministicValue()
     front = AddPerceptionFrontEnd(builder, sensor, noise.get_output_port(), s.task.pipeline,
                                   camera_info(s.task.camera), 1.0 / s.task.camera.fps, X_BD)
@@ -259,7 +254,7 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
     t = time.perf_counter()
     try:
         plan = plan_com_path_detailed(env, p.start_xy, p.goal_xy, robot_radius=p.robot_radius,
-                                      margin=p.margin, seed=s.random_seed,
+                                      margin=p.margin, seed=derive_seeds(s.random_seed).rrt,
                                       max_iterations=p.max_iterations, config=p.path)
     except PlanningError as e:
         failure = f"no COM path: {e}"
@@ -321,7 +316,8 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
     wall = time.perf_counter() - wall0
     sim_time = root.get_time()
     summary = run_summary(name, s.random_seed, sim_time_s=sim_time, wall_time_s=wall,
-                          failure=failure, metrics=metrics, plots=plots, out_dir=out_dir)
+                          failure=failure, metrics=metrics, plots=plots, out_dir=out_dir,
+                          seeds=derive_seeds(s.random_seed).as_dict())
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 

@@ -19,6 +19,14 @@ from hoap_drake.errors import ConfigError, HoapDrakeError
 from hoap_drake.robot.hoap3 import complete_posture, posture
 from hoap_drake.robot.joints import JOINT_NAMES
 from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_failure as failure,
+    no_hook as before_finalize,
+    no_metrics as metrics,
+    no_plots as plots,
+    no_preparation as prepare,
+    nothing_needed as needs,
+)
 
 NAME = "posture"
 USES_ROBOT = True
@@ -69,18 +77,6 @@ def describe(scenario) -> str:
     return scenario.description or f"HOAP-3 holds the {scenario.robot.initial_posture} posture"
 
 
-def needs(scenario) -> str | None:
-    return None
-
-
-def prepare(scenario, context):
-    return None
-
-
-def before_finalize(scenario, prepared):
-    return None
-
-
 def desired_posture_trajectory(scenario, joint_names: list[str]) -> PiecewisePolynomial | None:
     """The keyframes as a C1 cubic Hermite through the postures, at rest at each one, or None.
 
@@ -121,13 +117,3 @@ def build(station: Station, scenario, prepared) -> TaskHandles:
                        desired_state_traj=traj)
 
 
-def metrics(handles, logs: dict) -> dict:
-    return {}
-
-
-def failure(handles, metrics: dict) -> str | None:
-    return None
-
-
-def plots(handles, logs: dict, plots_dir) -> list:
-    return []

@@ -1,7 +1,8 @@
 """Runs a scenario headless and writes what DESIGN.md lists for a run.
 
 `run_scenario(scenario, name, out_dir)`: prepare (the task's, cached) -> build (`BuildStation`)
--> simulate (seeded initial state, the fall monitor) -> outputs, each written atomically:
+-> simulate (seeded initial state, the fall monitor; an error raised by a system
+mid-run fails the run with its time) -> outputs, each written atomically:
 ``recording.html`` (Meshcat `StaticHtml`), ``summary.json``, ``plots/*.png`` and ``logs.npz``.
 The metrics are the station's (`metrics.posture_metrics`) and the task's; the failure is the
 monitor's, else the task's. A standalone task (`tasks.TaskModule`) runs itself. No per-task
@@ -17,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
+from pydrake.common import RandomGenerator
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from tqdm import tqdm
 
-from hoap_drake.errors import SimulationError
+from hoap_drake.errors import HoapDrakeError, SimulationError
 from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.prepare import PrepareContext, default_cache_dir
@@ -31,6 +33,7 @@ from hoap_drake.scenarios.station import (
     set_initial_state,
 )
 from hoap_drake.scenarios.tasks import task_module
+from hoap_drake.seeds import derive_seeds
 
 #: Length of one progress-bar chunk of simulated time, s.
 _CHUNK = 0.1
@@ -79,8 +82,10 @@ def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
     simulator = Simulator(handles.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     root = simulator.get_mutable_context()
+    seeds = derive_seeds(scenario.random_seed)
+    handles.diagram.SetRandomContext(root, RandomGenerator(seeds.drake))
     plant_context = handles.plant.GetMyMutableContextFromRoot(root)
-    set_initial_state(scenario, handles, plant_context, np.random.default_rng(scenario.random_seed))
+    set_initial_state(scenario, handles, plant_context, np.random.default_rng(seeds.initial_state))
     monitor = handles.monitor
     simulator.set_monitor(monitor)
     if meshcat is not None and scenario.record:
@@ -92,7 +97,13 @@ def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
     start = time.perf_counter()
     with tqdm(total=steps, desc="simulating", unit="chunk", disable=quiet, leave=False) as bar:
         for k in range(1, steps + 1):
-            simulator.AdvanceTo(min(duration, k * _CHUNK))
+            try:
+                simulator.AdvanceTo(min(duration, k * _CHUNK))
+            except HoapDrakeError as e:
+                # A system of ours cannot go on (e.g. the walking IK asked for a joint beyond
+                # its limit): the run fails there, with the time and the reason.
+                t = simulator.get_context().get_time()
+                monitor.failure, monitor.failure_time = f"stopped at t = {t:.3f} s: {e}", t
             bar.update(1)
             if monitor.failure is not None:
                 break
@@ -135,7 +146,7 @@ def run_scenario(scenario, name: str, out_dir: Path, *, quiet: bool = True,
     plots += module.plots(handles, logs, plots_dir)
     summary = run_summary(name, scenario.random_seed, sim_time_s=root.get_time(),
                           wall_time_s=wall, failure=failure, metrics=metrics, plots=plots,
-                          out_dir=out_dir)
+                          out_dir=out_dir, seeds=derive_seeds(scenario.random_seed).as_dict())
     write_npz_atomic(out_dir / "logs.npz", **logs)
     if meshcat is not None:
         write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())

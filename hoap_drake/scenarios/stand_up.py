@@ -30,6 +30,7 @@ from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_zmp
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass, trunk_heights
 from hoap_drake.scenarios.prepare import hash_files
 from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.seeds import derive_seeds
 
 NAME = "stand_up"
 USES_ROBOT = True
@@ -160,14 +161,15 @@ def prepare(scenario, context) -> StandUpPrepared:
                       if cfg.learning_model in ("simulated", "robust") else None)
     params = HOAP3_TRIPLE_PENDULUM if identification is None else identification.params
     constraint_params = (HOAP3_TRIPLE_PENDULUM,) if cfg.learning_model == "robust" else ()
-    inputs = {"learned_dir": hash_files(cfg.learned_dir or None), "seed": scenario.random_seed,
+    seed = derive_seeds(scenario.random_seed).standup_learning
+    inputs = {"learned_dir": hash_files(cfg.learned_dir or None), "seed": seed,
               "params": repr(params), "constraint_params": repr(constraint_params),
               "zmp_margin": cfg.zmp_margin}
 
     def learn():
         from hoap_drake.learning.standup.standup import standup_trajectories
 
-        return standup_trajectories(cfg.learned_dir or None, seed=scenario.random_seed,
+        return standup_trajectories(cfg.learned_dir or None, seed=seed,
                                     params=None if params is HOAP3_TRIPLE_PENDULUM else params,
                                     constraint_params=constraint_params,
                                     zmp_margin=cfg.zmp_margin)
@@ -195,7 +197,7 @@ def identify_simulated_hoap3(scenario, context):
     replay.simulation_duration = standup_duration(replay)
     folder = replay.task.recording_dir or shared_standup_dir()
     inputs = {"replay": yaml_dump_typed(replay), "recording": hash_files(folder),
-              "seed": scenario.random_seed}
+              "seed": derive_seeds(scenario.random_seed).standup_identification}
 
     def identify():
         from hoap_drake.learning.standup.identification import identify_chain
@@ -211,7 +213,7 @@ def identify_simulated_hoap3(scenario, context):
         window = (t >= t_off + 0.1) & (t <= handles.task.t[-1])
         q = _sagittal_angles(handles, logs["state"][window])
         cop_x = logs["cop_W"][window, 0] - _ankle_x(handles, logs["state"][window])
-        return identify_chain(t[window], q, cop_x, seed=scenario.random_seed)
+        return identify_chain(t[window], q, cop_x, seed=inputs["seed"])
 
     return context.cached("standup_identification", inputs, identify)
 

@@ -14,6 +14,11 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
 from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_hook as before_finalize,
+    no_preparation as prepare,
+    nothing_needed as needs,
+)
 from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
 from hoap_drake.walking.footsteps import FootstepPlan, GaitConfig, plan_along_path, straight_plan
 from hoap_drake.walking.planner import PlannerConfig
@@ -81,18 +86,6 @@ def validate(scenario, where: str) -> None:
 
 def describe(scenario) -> str:
     return scenario.description or f"HOAP-3 walks {walk_plan(scenario).n_steps} steps"
-
-
-def needs(scenario) -> str | None:
-    return None
-
-
-def prepare(scenario, context):
-    return None
-
-
-def before_finalize(scenario, prepared):
-    return None
 
 
 def walk_plan(scenario) -> FootstepPlan:

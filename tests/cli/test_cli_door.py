@@ -35,7 +35,9 @@ def test_door_learn_writes_every_output(learn_out):
     assert inn.sum() > im.sum()
     assert s["J"] >= 0 and s["J_prime"] > 0
     assert s["door_angle_deg"]["innovation"] >= s["door_angle_deg"]["pass"] - 1e-6
-    assert 48 < s["door_angle_deg"]["pass"] < 50
+    # The door scenario's learning keeps 6 cm of clearance (task.learning.pass_margin in
+    # sims/door.yaml): 57.7 deg (49 deg with the simulation's 2 cm).
+    assert 57 < s["door_angle_deg"]["pass"] < 58.5
     for which in ("imitation", "innovation"):
         plan = load_door_plan(out / f"plan_{which}.json")
         assert plan.source == which
@@ -58,3 +60,42 @@ def test_door_demos_writes_the_synthetic_set(tmp_path, capsys):
     assert main(["door", "demos", "--out", str(tmp_path / "d"), "--seed", "1"]) == 0
     assert "synthetic" in capsys.readouterr().out
     assert any((tmp_path / "d").rglob("*.csv"))
+
+
+def test_the_command_learns_with_the_scenarios_settings_and_seed(learn_out):
+    """`door learn` reads the door scenario's task.learning and derives its seed from
+    random_seed as the run's prepare step does (`door.learning_config`)."""
+    import dataclasses
+
+    from hoap_drake.cli.scenarios import load_with_overrides
+    from hoap_drake.scenarios import door
+
+    _, scenario = load_with_overrides("door", sets=["task.learning.demo_participants=3",
+                                                    "task.learning.demo_trials=3"])
+    summary = json.loads((learn_out / "summary.json").read_text())
+    expected = dataclasses.asdict(door.learning_config(scenario))
+    assert summary["learning_config"] == json.loads(json.dumps(expected))
+    assert summary["learning_config"]["pass_margin"] == 0.06  # sims/door.yaml's, not a default
+    assert summary["learning_seed"] != scenario.random_seed  # derived, not the root itself
+
+
+@pytest.mark.slow
+def test_the_command_learns_the_plan_the_scenario_learns(learn_out, tmp_path):
+    """The plans of `door learn` and of the door scenario's prepare step, byte for byte."""
+    from hoap_drake.cli.scenarios import load_with_overrides
+    from hoap_drake.scenarios import door
+    from hoap_drake.scenarios.prepare import PrepareContext
+
+    _, scenario = load_with_overrides("door", sets=["task.learning.demo_participants=3",
+                                                    "task.learning.demo_trials=3"])
+    prepared = door.prepare(scenario, PrepareContext(simulate=None, cache_dir=None))
+    for which in ("imitation", "innovation"):
+        prepared.plans[which].save(tmp_path / f"{which}.json")
+        assert (tmp_path / f"{which}.json").read_bytes() == \
+            (learn_out / f"plan_{which}.json").read_bytes()
+
+
+def test_a_config_without_a_door_task_is_refused(tmp_path, capsys):
+    assert main(["door", "learn", "--out", str(tmp_path / "o"), "--config", "walk"]) == 2
+    err = capsys.readouterr().err
+    assert "door learn reads a scenario with task: !DoorTask, not !WalkTask" in err

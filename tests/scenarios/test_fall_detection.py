@@ -53,3 +53,36 @@ def test_non_finite_state_is_divergence():
     assert monitor.failure == "diverged at t = 1.250 s: the robot's state is not finite"
     assert monitor.failure_time == 1.25
     assert "not finite" in status.message()
+
+
+def test_an_error_raised_mid_run_is_a_named_failure_with_its_time(tmp_path, monkeypatch):
+    """A system that cannot go on (as the walking IK beyond a joint limit) fails the run at
+    that time, with its reason; the outputs are still written."""
+    from pydrake.systems.framework import EventStatus, LeafSystem
+
+    from hoap_drake.errors import DataError
+    from hoap_drake.scenarios import posture
+
+    class Breaks(LeafSystem):
+        def __init__(self):
+            super().__init__()
+            self.DeclarePeriodicPublishEvent(0.05, 0.0, self._check)
+
+        def _check(self, context):
+            if context.get_time() >= 0.2:
+                raise DataError("right foot: RLEG_JOINT6 (ankle roll) would be 24.04 deg")
+            return EventStatus.Succeeded()
+
+    build = posture.build
+
+    def build_and_break(station, scenario, prepared):
+        station.builder.AddSystem(Breaks())
+        return build(station, scenario, prepared)
+
+    monkeypatch.setattr(posture, "build", build_and_break)
+    scenario = load_scenario(shipped_scenarios()["standing"])
+    summary = run_scenario(scenario, "standing", tmp_path, record=False)
+    assert not summary["success"]
+    assert summary["failure"] == ("stopped at t = 0.200 s: right foot: RLEG_JOINT6 (ankle roll) "
+                                  "would be 24.04 deg")
+    assert (tmp_path / "summary.json").is_file() and (tmp_path / "logs.npz").is_file()
