@@ -29,10 +29,10 @@ from hoap_drake.control.reference import StandupReference
 from hoap_drake.control.scheduling import GainScheduledController, Schedule
 from hoap_drake.errors import SimulationError
 from hoap_drake.robot.reduced import (
-    AddTriplePendulum,
     TriplePendulumParams,
     triple_pendulum_gravity,
 )
+from hoap_drake.robot.reduced_systems import AddTriplePendulum
 
 __all__ = [
     "DEFAULT_MAX_ERROR",

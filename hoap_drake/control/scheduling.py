@@ -32,10 +32,10 @@ from hoap_drake.control.controllers import (
 from hoap_drake.errors import ModelError
 from hoap_drake.robot.reduced import (
     TriplePendulumParams,
-    TriplePendulumPlant,
     triple_pendulum_inverse_dynamics,
     triple_pendulum_mass_matrix,
 )
+from hoap_drake.robot.reduced_systems import TriplePendulumPlant
 
 __all__ = [
     "OperatingPoint",

@@ -17,7 +17,8 @@ from hoap_drake.control.controllers import (
     sampled_form,
 )
 from hoap_drake.errors import ModelError
-from hoap_drake.robot.reduced import AddTriplePendulum, HOAP3_TRIPLE_PENDULUM, triple_pendulum_gravity
+from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_gravity
+from hoap_drake.robot.reduced_systems import AddTriplePendulum
 
 DT = 1e-3
 RNG = np.random.default_rng(3)

@@ -10,7 +10,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, Linearize
 
 from hoap_drake.errors import DataError, ModelError
+from hoap_drake.robot import lipm as lp
 from hoap_drake.robot import reduced as rd
+from hoap_drake.robot import reduced_systems as rs
 from hoap_drake.robot.reduced import (
     HOAP3_TRIPLE_PENDULUM,
     DoublePendulumParams,
@@ -179,7 +181,7 @@ def _fd_jacobians(f, x0, u0, eps=1e-6):
 @pytest.mark.parametrize("q0", [np.zeros(3), np.array([0.48, -0.93, 0.2])])
 def test_linearize_triple_pendulum_matches_finite_differences(q0):
     P = HOAP3_TRIPLE_PENDULUM
-    plant = rd.TriplePendulumPlant(P)
+    plant = rs.TriplePendulumPlant(P)
     context = plant.CreateDefaultContext()
     x0 = np.zeros(6)
     x0[0::2] = q0
@@ -213,17 +215,17 @@ def test_linearize_triple_pendulum_matches_finite_differences(q0):
 
 
 def test_systems_convert_to_symbolic_and_autodiff():
-    for system in (rd.TriplePendulumPlant(), rd.DoublePendulumPlant(DOUBLE), rd.LipmPlant(0.32)):
+    for system in (rs.TriplePendulumPlant(), rs.DoublePendulumPlant(DOUBLE), rs.LipmPlant(0.32)):
         assert system.ToAutoDiffXd() is not None
         assert system.ToSymbolic() is not None
     builder = DiagramBuilder()
-    added = rd.AddTriplePendulum(builder, name="hoap3.triple_pendulum")
+    added = rs.AddTriplePendulum(builder, name="hoap3.triple_pendulum")
     assert added.get_name() == "hoap3.triple_pendulum"
     assert added.params() == HOAP3_TRIPLE_PENDULUM
 
 
 def test_double_pendulum_plant_linearizes():
-    plant = rd.DoublePendulumPlant(DOUBLE)
+    plant = rs.DoublePendulumPlant(DOUBLE)
     context = plant.CreateDefaultContext()
     plant.get_input_port(0).FixValue(context, np.zeros(2))
     lin = Linearize(plant, context)
@@ -234,7 +236,7 @@ def test_double_pendulum_plant_linearizes():
 def test_lipm_closed_form_matches_simulation():
     zc = 0.32
     builder = DiagramBuilder()
-    lipm = rd.AddLipm(builder, zc)
+    lipm = rs.AddLipm(builder, zc)
     p = np.array([0.01, -0.02])
     source = builder.AddSystem(ConstantVectorSource(p))
     builder.Connect(source.get_output_port(), lipm.get_input_port(0))
@@ -250,14 +252,14 @@ def test_lipm_closed_form_matches_simulation():
         simulator.AdvanceTo(t)
         simulated.append(lipm.get_output_port(0).Eval(lipm.GetMyContextFromRoot(context)))
     simulated = np.array(simulated)
-    x, xd = rd.lipm_state(x0, xd0, zc, times, zmp=p)
+    x, xd = lp.lipm_state(x0, xd0, zc, times, zmp=p)
     assert x.shape == (9, 2)
     np.testing.assert_allclose(simulated[:, :2], x, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(simulated[:, 2:], xd, rtol=1e-6, atol=1e-8)
     # The closed form satisfies the LIPM: its ZMP is the commanded one.
-    xdd = rd.lipm_acceleration(x, p, zc)
-    np.testing.assert_allclose(rd.lipm_zmp(x, xdd, zc), np.broadcast_to(p, x.shape), atol=1e-12)
-    assert rd.lipm_time_constant(zc) == pytest.approx(np.sqrt(zc / G))
+    xdd = lp.lipm_acceleration(x, p, zc)
+    np.testing.assert_allclose(lp.lipm_zmp(x, xdd, zc), np.broadcast_to(p, x.shape), atol=1e-12)
+    assert lp.lipm_time_constant(zc) == pytest.approx(np.sqrt(zc / G))
 
 
 def test_inverted_pendulum_3d_matches_eq_2_57_and_2_61():
@@ -269,8 +271,8 @@ def test_inverted_pendulum_3d_matches_eq_2_57_and_2_61():
     m = 4.9
     q = np.array([[0.1, 0.2, 0.3], [-0.2, 0.35, 0.28]])
     pdd = np.array([[0.3, -0.1, 0.2], [1.0, 0.4, -0.5]])
-    forces = rd.inverted_pendulum_3d_generalized_forces(m, q, pdd)
-    p = rd.inverted_pendulum_3d_position(q)
+    forces = lp.inverted_pendulum_3d_generalized_forces(m, q, pdd)
+    p = lp.inverted_pendulum_3d_position(q)
     np.testing.assert_allclose(np.linalg.norm(p, axis=1), q[:, 2], rtol=1e-14)
     x, y, z = p.T
     root = np.sqrt(1 - np.sin(q[:, 0]) ** 2 - np.sin(q[:, 1]) ** 2)
@@ -300,9 +302,9 @@ def test_bad_params_type_and_lipm_height():
     with pytest.raises(ModelError, match="params: expected a TriplePendulumParams"):
         rd.triple_pendulum_gravity(DOUBLE, np.zeros(3))
     with pytest.raises(ModelError, match="zc"):
-        rd.LipmPlant(-0.3)
+        rs.LipmPlant(-0.3)
     with pytest.raises(ModelError, match="zc"):
-        rd.lipm_state(0.0, 0.0, float("nan"), [0.0])
+        lp.lipm_state(0.0, 0.0, float("nan"), [0.0])
 
 
 @pytest.mark.parametrize("call, message", [
@@ -319,10 +321,10 @@ def test_bad_params_type_and_lipm_height():
      "tau: non-finite"),
     (lambda P: rd.double_pendulum_zmp(DOUBLE, np.zeros(3), np.zeros(3), np.zeros(3)),
      r"q: expected shape \(2,\)"),
-    (lambda P: rd.lipm_state([0.0, 0.0], [0.0, 0.0, 0.0], 0.3, [0.0]), "mismatched inputs"),
-    (lambda P: rd.lipm_state(0.0, 0.0, 0.3, np.zeros((2, 2))), "t: expected"),
-    (lambda P: rd.lipm_zmp([0.0, np.nan], [0.0, 0.0], 0.3), "x: non-finite"),
-    (lambda P: rd.inverted_pendulum_3d_position([1.2, 1.2, 0.3]), "below the ground"),
+    (lambda P: lp.lipm_state([0.0, 0.0], [0.0, 0.0, 0.0], 0.3, [0.0]), "mismatched inputs"),
+    (lambda P: lp.lipm_state(0.0, 0.0, 0.3, np.zeros((2, 2))), "t: expected"),
+    (lambda P: lp.lipm_zmp([0.0, np.nan], [0.0, 0.0], 0.3), "x: non-finite"),
+    (lambda P: lp.inverted_pendulum_3d_position([1.2, 1.2, 0.3]), "below the ground"),
     (lambda P: rd.absolute_to_relative_angles(np.zeros((2, 2, 2))), "q_abs: expected shape"),
 ])
 def test_bad_arrays_raise_data_error(call, message):

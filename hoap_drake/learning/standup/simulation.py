@@ -365,7 +365,7 @@ def simulate_with_drake(q_seated, q_via, q_standing, *,
     from pydrake.systems.primitives import MatrixGain, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from hoap_drake.robot.reduced import AddTriplePendulum
+    from hoap_drake.robot.reduced_systems import AddTriplePendulum
 
     q0 = _as_postures("q_seated", q_seated)[0]
     qm = _as_postures("q_via", q_via)[0]

@@ -39,7 +39,7 @@ def test_reward_evaluator_scores_a_pendulum_in_a_diagram():
     # Online scoring: plant zmp + a constant torque, as any diagram would wire it.
     from pydrake.systems.analysis import Simulator
 
-    from hoap_drake.robot.reduced import AddTriplePendulum
+    from hoap_drake.robot.reduced_systems import AddTriplePendulum
 
     spec = hoap3_reward_spec()
     builder = DiagramBuilder()
