@@ -30,12 +30,11 @@ from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 from hoap_drake.scenarios.runner import simulate
 from hoap_drake.scenarios.station import AddPlantFromDirectives
 from hoap_drake.walking.ik import (
-    WholeBodyIK,
-    drake_ik_reference,
     leg_ik,
     leg_ik_batch,
     sole_pose,
 )
+from hoap_drake.walking.whole_body_ik import WholeBodyIK, drake_ik_reference
 
 __all__ = ["run_benchmarks", "table_rows", "walk_rtfs", "planner_costs", "bench_ik"]
 
@@ -76,7 +75,7 @@ def planner_costs(scenario) -> dict:
     and the median linear-MPC solve, s (the scenario's planner settings)."""
     from hoap_drake.scenarios.walk import walk_plan
     from hoap_drake.walking.drake_reference import drake_zmp_planner_com
-    from hoap_drake.walking.footsteps import support_halfplanes, zmp_reference
+    from hoap_drake.walking.support import support_halfplanes, zmp_reference
     from hoap_drake.walking.mpc import mpc_com
     from hoap_drake.walking.preview import preview_com
 

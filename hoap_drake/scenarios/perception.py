@@ -234,7 +234,7 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
     from hoap_drake.perception.plots import perception_plots
     from hoap_drake.planning.com_path import free_space, path_clearance, plan_com_path_detailed
     from hoap_drake.planning.rrt import PlanningError
-    from hoap_drake.walking.footsteps import plan_along_path
+    from hoap_drake.walking.footstep_plans import plan_along_path
 
     s = scenario
     out_dir = Path(out_dir)

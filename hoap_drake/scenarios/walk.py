@@ -20,7 +20,8 @@ from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interf
     nothing_needed as needs,
 )
 from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
-from hoap_drake.walking.footsteps import FootstepPlan, GaitConfig, plan_along_path, straight_plan
+from hoap_drake.walking.footstep_plans import plan_along_path, straight_plan
+from hoap_drake.walking.footsteps import FootstepPlan, GaitConfig
 from hoap_drake.walking.planner import PlannerConfig
 from hoap_drake.walking.stack import AddWalkingStack, WalkingStack
 

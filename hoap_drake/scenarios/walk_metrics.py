@@ -36,7 +36,7 @@ from hoap_drake.robot.hoap3 import BASE_BODY, SOLE_FRAMES  # noqa: E402
 from hoap_drake.robot.joints import joint  # noqa: E402
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass  # noqa: E402
 from hoap_drake.walking.drake_reference import drake_zmp_planner_com  # noqa: E402
-from hoap_drake.walking.footsteps import phase_support_polygon  # noqa: E402
+from hoap_drake.walking.support import phase_support_polygon  # noqa: E402
 from hoap_drake.walking.preview import preview_com  # noqa: E402
 
 STEP_POSITION_TOLERANCE = 0.010

@@ -18,8 +18,11 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
 from hoap_drake.robot.hoap3 import NJ, NQ, NV, actuated_joints, posture
 from hoap_drake.walking.feedforward import SupportInverseDynamics
-from hoap_drake.walking.footsteps import FootstepPlan, foot_trajectories, zmp_reference
-from hoap_drake.walking.ik import WholeBodyIK, sole_pose
+from hoap_drake.walking.footsteps import FootstepPlan
+from hoap_drake.walking.support import zmp_reference
+from hoap_drake.walking.swing import foot_trajectories
+from hoap_drake.walking.ik import sole_pose
+from hoap_drake.walking.whole_body_ik import WholeBodyIK
 
 
 

@@ -20,7 +20,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from hoap_drake.robot.hoap3 import standing_com_height
 from hoap_drake.walking.controller import AddWalkingController, WalkingController
-from hoap_drake.walking.footsteps import FootstepPlan, support_halfplanes, zmp_reference
+from hoap_drake.walking.footsteps import FootstepPlan
+from hoap_drake.walking.support import support_halfplanes, zmp_reference
 from hoap_drake.walking.planner import AddZmpPreviewPlanner, PlannerConfig, ZmpPreviewPlanner
 
 

@@ -11,7 +11,8 @@ from hoap_drake.planning.com_path import (
     plan_com_path,
     plan_com_path_detailed,
 )
-from hoap_drake.walking.footsteps import GaitConfig, plan_along_path
+from hoap_drake.walking.footstep_plans import plan_along_path
+from hoap_drake.walking.footsteps import GaitConfig
 
 
 def _query(s):

@@ -16,14 +16,13 @@ import numpy as np
 import pytest
 
 from hoap_drake.errors import DataError
+from hoap_drake.walking.footstep_plans import plan_through_poses, straight_plan
 from hoap_drake.walking.footsteps import (
     FootstepSequence,
     GaitConfig,
-    foot_trajectories,
-    plan_through_poses,
-    straight_plan,
-    zmp_reference,
 )
+from hoap_drake.walking.support import zmp_reference
+from hoap_drake.walking.swing import foot_trajectories
 
 T = 0.005
 

@@ -17,21 +17,18 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from hoap_drake.errors import DataError, ModelError
 from hoap_drake.robot import urdf
 from hoap_drake.robot.contact import polygon_margin, support_polygon
+from hoap_drake.walking.footstep_plans import lateral_plan, plan_along_path, straight_plan
 from hoap_drake.walking.footsteps import (
     Footstep,
     FootstepPlan,
     GaitConfig,
-    foot_trajectories,
-    lateral_plan,
     leg_reach_step_length,
-    plan_along_path,
     sole_centre_S,
-    straight_plan,
-    support_halfplanes,
     validate_plan,
     wrap_angle,
-    zmp_reference,
 )
+from hoap_drake.walking.support import support_halfplanes, zmp_reference
+from hoap_drake.walking.swing import foot_trajectories
 
 T = 0.005
 HALF_WIDTH = urdf.SOLE_WIDTH / 2  # 36.5 mm: the sole centre's distance to the long edges

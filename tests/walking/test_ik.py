@@ -12,12 +12,11 @@ from hoap_drake.robot.dynamics import MakeHoap3DynamicsPlant
 from hoap_drake.robot.hoap3 import SOLE_FRAMES, posture, standing_base_pose
 from hoap_drake.robot.joints import joint, leg_joint_names
 from hoap_drake.walking.ik import (
-    WholeBodyIK,
-    drake_ik_reference,
     leg_ik,
     leg_ik_batch,
     sole_pose,
 )
+from hoap_drake.walking.whole_body_ik import WholeBodyIK, drake_ik_reference
 
 HALF = 0.039  # half hip width: the soles under the hips
 
