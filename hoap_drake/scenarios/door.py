@@ -35,7 +35,8 @@ from hoap_drake.scenarios.task_defaults import nothing_needed as needs  # noqa: 
 from hoap_drake.scenarios.walk import initial_joint_angles
 from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots
 from hoap_drake.seeds import derive_seeds
-from hoap_drake.walking.footsteps import FootstepSequence, GaitConfig, plan_through_poses
+from hoap_drake.walking.footstep_plans import plan_through_poses
+from hoap_drake.walking.footsteps import FootstepSequence, GaitConfig
 from hoap_drake.walking.planner import PlannerConfig
 from hoap_drake.walking.stack import AddWalkingStack, WalkingStack
 
