@@ -8,7 +8,7 @@ polygon (eq. 2.73) over a receding horizon: one QP for both axes, jerks as decis
 - `mpc_com`: the receding-horizon run over a whole reference, optionally decimated
   (``mpc_period = r T``), an ``MpcResult``.
 
-Support format (shared with ``walking.footsteps``): ``support`` (K, M, 3), row
+Support format (shared with ``walking.support``): ``support`` (K, M, 3), row
 ``(a_x, a_y, b)`` meaning ``a_x zmp_x + a_y zmp_y <= b``; padding rows ``(0, 0, 1)``. Keep the
 horizon above about 4 sqrt(zc/g) (a warning is logged otherwise).
 
