@@ -195,8 +195,9 @@ def validate(c: FractionalTask, where: str = "fractional") -> None:
                             or any(m < 0 for m in c.sweep.added_mass)
                             or any(not v > 0 for v in c.sweep.length_scale)):
         raise ConfigError(f"{where}: sweep: give masses >= 0 kg and length scales > 0")
-    if c.parallel.map not in ("serial", "process") or c.parallel.workers < 1:
-        raise ConfigError(f"{where}: parallel: map must be 'serial' or 'process' and workers >= 1")
+    if c.parallel.map not in ("serial", "process", "dask") or c.parallel.workers < 1:
+        raise ConfigError(f"{where}: parallel: map must be 'serial', 'process' or 'dask' and "
+                          f"workers >= 1")
     if c.reference.knot_times or c.reference.knots_deg:
         k = np.asarray(c.reference.knots_deg, dtype=float)
         if k.ndim != 2 or k.shape[1] != 3 or k.shape[0] != len(c.reference.knot_times):
