@@ -23,6 +23,12 @@ def test_controller_step_cost_and_table_rows():
 
 
 def test_sweep_run_on_the_new_task_config():
+    from hoap_drake.scenarios import fractional
+    from hoap_drake.scenarios.config import Scenario, load_typed_file, shipped_scenarios
+
+    missing = fractional.needs(load_typed_file(shipped_scenarios()["fractional"], Scenario))
+    if missing:
+        pytest.skip(f"the fractional reference {missing}")
     assert bench._sweep_runs(2, 1) > 0
 
 
