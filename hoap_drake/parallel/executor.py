@@ -142,6 +142,11 @@ class DaskExecutor(Executor):
                                       self.client.scheduler_info()["workers"].values()))
         else:
             self.workers = workers
+            # The scheduler runs in this process: its INFO lines (start, workers, close) are
+            # noise in a sweep's output; restored by close().
+            self._logger = logging.getLogger("distributed")
+            self._old_level = self._logger.level
+            self._logger.setLevel(logging.ERROR)
             self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                         processes=True, dashboard_address=":0",
                                         silence_logs=logging.CRITICAL)  # task errors are ours to report
@@ -182,6 +187,7 @@ class DaskExecutor(Executor):
         if self.cluster is not None:
             self.cluster.close()
             self.cluster = None
+            self._logger.setLevel(self._old_level)
 
 
 def make_executor(kind: str, workers: int | None = None, scheduler: str | None = None, *,
