@@ -18,7 +18,8 @@ __all__ = ["CHAPTER_BENCHMARKS", "run_benchmarks", "table_rows", "print_table"]
 #: The chapter modules, in table order.
 CHAPTER_BENCHMARKS = ("hoap_drake.bench.robot", "hoap_drake.bench.walking",
                       "hoap_drake.bench.standup", "hoap_drake.bench.door",
-                      "hoap_drake.bench.control", "hoap_drake.bench.perception")
+                      "hoap_drake.bench.control", "hoap_drake.bench.perception",
+                      "hoap_drake.bench.parallel")
 
 
 def run_benchmarks(repeats: int = 3, quiet: bool = True, modules=CHAPTER_BENCHMARKS) -> dict:

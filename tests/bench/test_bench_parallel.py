@@ -1,0 +1,37 @@
+"""The executors' benchmarks (`hoap_drake.bench.parallel`): the tasks, the table's rows (no
+speed assertions)."""
+
+import numpy as np
+import pytest
+
+from hoap_drake.bench import parallel as bench
+
+
+def test_tasks_run_in_process():
+    assert bench.trivial_task(np.array([1.0, 2.0])) == 5.0
+    assert bench.standing_run(0) is True
+
+
+def test_table_rows():
+    fake = {"n_runs": 8, "run_duration_s": 0.3}
+    for kind in bench.KINDS:
+        fake.update({f"{kind}_task_us": 100.0, f"{kind}_runs_cold_s": 9.0,
+                     f"{kind}_runs_warm_s": 5.0, f"{kind}_runs_cold_speedup": 1.2,
+                     f"{kind}_runs_warm_speedup": 2.0})
+    rows = bench.table_rows(fake)
+    assert len(rows) == 9
+    assert all(len(row) == 3 and all(isinstance(c, str) for c in row) for row in rows)
+    assert rows[0][1] == "100 us" and rows[3][2] == "2.00x serial"
+
+
+def test_listed_in_hoap_drake_bench():
+    from hoap_drake.bench import CHAPTER_BENCHMARKS
+
+    assert "hoap_drake.bench.parallel" in CHAPTER_BENCHMARKS
+
+
+@pytest.mark.slow
+def test_run_benchmarks():
+    results = bench.run_benchmarks(repeats=1)
+    assert all(results[f"{kind}_runs_succeeded"] == bench.N_RUNS for kind in bench.KINDS)
+    assert len(bench.table_rows(results)) == 9
