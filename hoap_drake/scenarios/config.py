@@ -22,7 +22,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.visualization import VisualizationConfig
 
-from hoap_drake.errors import ConfigError
+from hoap_drake.errors import ConfigError, require_finite_fields, require_number
 from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES
 from hoap_drake.scenarios.door import DoorTask
 from hoap_drake.scenarios.fractional import FractionalTask
@@ -35,6 +35,16 @@ from hoap_drake.scenarios.walk import WalkTask
 TaskConfig = typing.Union[PostureTask, WalkTask, StandUpTask, DoorTask, FractionalTask,
                           PerceptionTask]
 TASK_TYPES = typing.get_args(TaskConfig)
+
+#: The ranges of the common fields (`validate_scenario`): the longest run, s; the plant's time
+#: step, s; the initial position's bound (half the floor's side), m; the initial joint
+#: perturbation's largest standard deviation, rad; the highest fall threshold of the trunk, m
+#: (the trunk frame starts 0.292 m high in the `standing` posture, 0.251 m in `seated`).
+MAX_DURATION = 3600.0
+TIME_STEP = (1e-5, 0.01)
+FLOOR_HALF_SIZE = 2.0
+MAX_JOINT_NOISE = 0.1
+MAX_FALL_HEIGHT = 0.25
 
 #: The folder of shipped scenario files.
 SIMS_DIR = Path(__file__).resolve().parents[2] / "sims"
@@ -109,11 +119,14 @@ _OLD_KEYS = {
 
 def load_typed_file(path, schema):
     """A YAML file loaded into the dataclass `schema` with Drake's typed loader (unknown keys
-    and wrong types are errors); ConfigError naming the file, the line and Drake's message."""
+    and wrong types are errors); ConfigError naming the file, the line and Drake's message.
+    Before it: the file must be UTF-8 text, and no mapping may repeat a key (Drake's loader
+    keeps the last)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"scenario file {path} does not exist; `hoap-drake list` shows the "
                           "shipped scenarios")
+    text = read_yaml_text(path)
     try:
         return yaml_load_typed(schema=schema, filename=str(path), defaults=schema(),
                                allow_yaml_with_no_schema=False)
@@ -123,9 +136,57 @@ def load_typed_file(path, schema):
         if schema is Scenario and unknown:
             old = [k for k in re.findall(r"'([^']+)'", unknown.group(1)) if k in _OLD_KEYS]
             if old:
-                raise ConfigError(f"{path}{_locate(path, repr(old[0]))}: old scenario format: "
+                raise ConfigError(f"{path}{_locate(text, repr(old[0]))}: old scenario format: "
                                   f"{_OLD_KEYS[old[0]]} (see sims/*.yaml)") from e
-        raise ConfigError(f"{path}{_locate(path, message)}: {message}") from e
+        raise ConfigError(f"{path}{_locate(text, message)}: {message}") from e
+
+
+class _DuplicateKeyCheck(yaml.SafeLoader):
+    """Composes a YAML document's nodes (any tag: nothing is constructed) and raises
+    ConfigError at a mapping's repeated key, with its line and the first one's."""
+
+    where = "<yaml>"
+
+    def compose_node(self, parent, index):
+        node = super().compose_node(parent, index)
+        if isinstance(node, yaml.MappingNode):
+            seen = {}
+            for key, _ in node.value:
+                if not isinstance(key, yaml.ScalarNode) or key.value == "<<":
+                    continue
+                line = key.start_mark.line + 1
+                if key.value in seen:
+                    raise ConfigError(f"{self.where}, line {line}: duplicate key {key.value!r} "
+                                      f"(first at line {seen[key.value]}); keep one")
+                seen[key.value] = line
+        return node
+
+
+def read_yaml_text(path) -> str:
+    """The text of the YAML file `path`: ConfigError naming it if it is not UTF-8 text, not
+    YAML, or repeats a key in a mapping."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte {e.start} is "
+                          f"0x{e.object[e.start]:02x}); give a YAML scenario file") from e
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot be read ({e.strerror or type(e).__name__})") from e
+    if "\x00" in text:
+        raise ConfigError(f"{path}: holds NUL bytes, not a YAML text file")
+    loader = _DuplicateKeyCheck(text)
+    loader.where = str(path)
+    try:
+        loader.get_single_node()
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        line = f", line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(e, "problem", None) or " ".join(str(e).split())
+        raise ConfigError(f"{path}{line}: not valid YAML: {problem}") from e
+    finally:
+        loader.dispose()
+    return text
 
 
 def load_scenario(path) -> Scenario:
@@ -135,13 +196,14 @@ def load_scenario(path) -> Scenario:
     return scenario
 
 
-def _locate(path: Path, message: str) -> str:
-    """", line N" of the first line of `path` holding a token quoted in Drake's `message`.
+def _locate(text: str, message: str) -> str:
+    """", line N" of the first line of the file's `text` holding a token quoted in Drake's
+    `message`.
 
     Drake's typed-YAML errors name the offending key or value but not where it is.
     """
     tokens = re.findall(r"'([^']+)'", message)
-    lines = path.read_text().splitlines()
+    lines = text.splitlines()
     for token in tokens:
         for number, line in enumerate(lines, start=1):
             if re.search(rf"(^|[\s:\[{{,]){re.escape(token)}($|[\s:,\]}}])", line.split("#")[0]):
@@ -154,24 +216,50 @@ def validate_scenario(s: Scenario, where: str) -> None:
     from hoap_drake.scenarios.tasks import task_module
 
     module = task_module(s.task)
-    least = "> 0" if module.USES_ROBOT else ">= 0"
-    if not (s.simulation_duration > 0 if module.USES_ROBOT else s.simulation_duration >= 0) \
-            or not math.isfinite(s.simulation_duration):
-        raise ConfigError(f"{where}: simulation_duration must be a number of seconds {least}, "
-                          f"got {s.simulation_duration}")
-    if not s.log_period > 0:
-        raise ConfigError(f"{where}: log_period must be positive, got {s.log_period}")
-    if s.plant_config.time_step <= 0:
-        raise ConfigError(f"{where}: plant_config.time_step must be positive (a discrete plant "
-                          f"with contact), got {s.plant_config.time_step}")
+    # Every number finite and in its range (`require_number`), the field named as in the file;
+    # the task's own ranges are its module's `validate`, and then no number of the task may be
+    # NaN or infinite (`require_finite_fields`).
+    require_number(s.random_seed, f"{where}: random_seed", 0, 2**32 - 1, integer=True,
+                   why="the one seed root of the run")
+    require_number(s.simulation_duration, f"{where}: simulation_duration", 0.0,
+                   MAX_DURATION, lo_open=module.USES_ROBOT, unit="s")
+    require_number(s.plant_config.time_step, f"{where}: plant_config.time_step", *TIME_STEP,
+                   unit="s", why="a discrete plant with contact")
+    require_number(s.log_period, f"{where}: log_period", s.plant_config.time_step, 0.1,
+                   unit="s", why="from plant_config.time_step to 0.1 s, so that the contact "
+                                 "metrics have samples")
+    require_number(s.visualization.publish_period, f"{where}: visualization.publish_period",
+                   0.0, 1.0, lo_open=True, unit="s")
+    for name, lo, hi in (("penetration_allowance", 0.0, 0.1), ("stiction_tolerance", 0.0, 1.0),
+                         ("sap_near_rigid_threshold", 0.0, 1e3)):
+        require_number(getattr(s.plant_config, name), f"{where}: plant_config.{name}", lo, hi,
+                       lo_open=True)
+    c = s.simulator_config
+    require_number(c.start_time, f"{where}: simulator_config.start_time", 0.0, 0.0, unit="s",
+                   why="a run starts at t = 0")
+    require_number(c.max_step_size, f"{where}: simulator_config.max_step_size", 0.0, 1.0,
+                   lo_open=True, unit="s")
+    require_number(c.accuracy, f"{where}: simulator_config.accuracy", 0.0, 1.0, lo_open=True)
+    require_number(c.target_realtime_rate, f"{where}: simulator_config.target_realtime_rate",
+                   0.0, 1e3, why="0: as fast as possible")
     if s.robot.initial_posture not in POSTURES:
         raise ConfigError(f"{where}: robot.initial_posture {s.robot.initial_posture!r} is not one "
                           f"of {', '.join(POSTURES)}")
     if len(s.robot.initial_xy) != 2:
         raise ConfigError(f"{where}: robot.initial_xy must have 2 entries (x, y in m), got "
                           f"{len(s.robot.initial_xy)}")
-    if s.robot.initial_joint_noise < 0:
-        raise ConfigError(f"{where}: robot.initial_joint_noise must be >= 0 rad")
+    for k, v in enumerate(s.robot.initial_xy):
+        require_number(v, f"{where}: robot.initial_xy[{k}]", -FLOOR_HALF_SIZE, FLOOR_HALF_SIZE,
+                       unit="m", why="on the 4 x 4 m floor of models/floor.sdf")
+    require_number(s.robot.initial_yaw, f"{where}: robot.initial_yaw", -math.pi, math.pi,
+                   unit="rad")
+    require_number(s.robot.initial_joint_noise, f"{where}: robot.initial_joint_noise", 0.0,
+                   MAX_JOINT_NOISE, unit="rad", why="a standard deviation; 0: none")
+    require_number(s.fall.min_torso_height, f"{where}: fall.min_torso_height", 0.0,
+                   MAX_FALL_HEIGHT, unit="m", why="below the trunk's starting height: 0.292 m "
+                                                  "standing, 0.251 m seated")
+    require_number(s.fall.max_torso_tilt, f"{where}: fall.max_torso_tilt", 0.0, math.pi,
+                   lo_open=True, unit="rad")
     package_map = PackageMap()
     package_map.Add(PACKAGE_NAME, str(MODELS_DIR))
     for k, d in enumerate(s.directives):
@@ -191,7 +279,15 @@ def validate_scenario(s: Scenario, where: str) -> None:
         if s.robot.model_instance not in names:
             raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
                               f"(robot.model_instance); the directives add {names}")
-    module.validate(s, f"{where}: task")
+    try:
+        module.validate(s, f"{where}: task")
+    except ConfigError:
+        raise
+    except Exception:
+        # A NaN or an infinity the task's own checks do not range may break them: name it.
+        require_finite_fields(s.task, f"{where}: task")
+        raise
+    require_finite_fields(s.task, f"{where}: task")
 
 
 def model_names(s: Scenario) -> list[str]:
@@ -229,8 +325,30 @@ def apply_overrides(scenario: Scenario, overrides: typing.Sequence[str],
             out = yaml_load_typed(schema=Scenario, data=data, defaults=out,
                                   allow_yaml_with_no_schema=False)
         except (RuntimeError, ValueError, TypeError, AssertionError) as e:
-            raise ConfigError(f"{where} {text!r}: {' '.join(str(e).split())}") from e
+            message = " ".join(str(e).split())
+            expected = _field_type(out, path)
+            if expected and path[-1] not in message:
+                message = f"{path[-1]} must be {expected} (Drake's loader: {message})"
+            raise ConfigError(f"{where} {text!r}: {message}") from e
     return out
+
+
+def _field_type(scenario: Scenario, path: list[str]) -> str:
+    """The type of the field at `path` of `scenario`, readable (``a RobotConfig mapping``,
+    ``float``), or '' when the path does not name a dataclass field."""
+    node, hint = scenario, None
+    for name in path:
+        if not dataclasses.is_dataclass(node):
+            return ""
+        hints = typing.get_type_hints(type(node))
+        if name not in hints:
+            return ""
+        hint, node = hints[name], getattr(node, name, None)
+    if dataclasses.is_dataclass(hint):
+        return f"a {hint.__name__} mapping (its fields by name)"
+    if typing.get_origin(hint) is typing.Union:
+        return "a tagged task, e.g. !WalkTask {...}"
+    return f"a {getattr(hint, '__name__', str(hint))}" if hint is not None else ""
 
 
 def dump_scenario(scenario: Scenario) -> str:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoap_drake.errors import ConfigError, DataError, HoapDrakeError
+from hoap_drake.errors import ConfigError, DataError, HoapDrakeError, require_number
 from hoap_drake.learning.door.config import DoorLearnConfig
 from hoap_drake.learning.door.plan import DoorPlan, load_door_plan
 from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix
@@ -133,12 +133,10 @@ def validate(scenario, where: str) -> None:
         raise ConfigError(f"{where}.door_model {d.door_model!r} is not added by a directive "
                           f"(the directives add {names})")
     for field in ("reach_settle", "pull_initial_hold", "release_settle", "final_hold"):
-        if not getattr(d, field) > 0:
-            raise ConfigError(f"{where}.{field} must be a positive number of seconds, got "
-                              f"{getattr(d, field)}")
-    for field in ("grasp_tolerance", "reach_gain", "pass_margin"):
-        if not getattr(d, field) > 0:
-            raise ConfigError(f"{where}.{field} must be positive, got {getattr(d, field)}")
+        require_number(getattr(d, field), f"{where}.{field}", 0.0, 60.0, lo_open=True, unit="s")
+    for field, hi, unit in (("grasp_tolerance", 0.1, "m"), ("reach_gain", 1000.0, "1/s"),
+                            ("pass_margin", 0.5, "m")):
+        require_number(getattr(d, field), f"{where}.{field}", 0.0, hi, lo_open=True, unit=unit)
     if d.plan and not Path(d.plan).expanduser().is_file():
         raise ConfigError(f"{where}.plan {d.plan!r} is not a file; give a DoorPlan from "
                           "`hoap-drake door learn --out DIR` (DIR/plan_innovation.json) or '' to "

@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
 from hoap_drake.robot.hoap3 import complete_posture, posture
 from hoap_drake.robot.joints import JOINT_NAMES
 from hoap_drake.scenarios.station import Station, TaskHandles
@@ -58,15 +58,16 @@ def validate(scenario, where: str) -> None:
     last = -math.inf
     for k, frame in enumerate(scenario.task.motion):
         field = f"{where}.motion[{k}]"
+        require_number(frame.time, f"{field}.time", 0.0, scenario.simulation_duration,
+                       unit="s", why="within simulation_duration")
         if not frame.time > last:
             raise ConfigError(f"{field}.time {frame.time} must be later than the previous "
                               "keyframe's")
-        if frame.time < 0:
-            raise ConfigError(f"{field}.time must be >= 0 s")
         last = frame.time
-        for name in frame.offsets:
+        for name, offset in frame.offsets.items():
             if name not in JOINT_NAMES:
                 raise ConfigError(f"{field}.offsets names unknown joint {name!r}")
+            require_number(offset, f"{field}.offsets.{name}", -math.pi, math.pi, unit="rad")
         try:
             complete_posture({n: base[n] + frame.offsets.get(n, 0.0) for n in base}, where=field)
         except HoapDrakeError as e:

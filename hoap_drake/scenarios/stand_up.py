@@ -22,7 +22,7 @@ import numpy as np
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError
+from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError, require_number
 from hoap_drake.learning.standup.rewards import reward_profile
 from hoap_drake.robot.hoap3 import TRUNK_BODY, posture, sagittal_posture
 from hoap_drake.robot.recording import load_hoap3_standup, shared_standup_dir, smooth_derivatives
@@ -106,11 +106,11 @@ def validate(scenario, where: str) -> None:
     if u.learning_model not in LEARNING_MODELS:
         raise ConfigError(f"{where}.learning_model {u.learning_model!r} must be one of "
                           f"{', '.join(LEARNING_MODELS)}")
-    if not (math.isfinite(u.zmp_margin) and 0.0 <= u.zmp_margin < 0.054):
-        raise ConfigError(f"{where}.zmp_margin {u.zmp_margin} m must lie in [0, 0.054) m (half "
-                          "of HOAP-3's 108 mm sole)")
-    if u.start_hold < 0 or u.end_hold < 0 or not u.cutoff_hz > 0:
-        raise ConfigError(f"{where}.start_hold and end_hold must be >= 0 s and cutoff_hz > 0")
+    require_number(u.zmp_margin, f"{where}.zmp_margin", 0.0, 0.054, hi_open=True, unit="m",
+                   why="half of HOAP-3's 108 mm sole")
+    require_number(u.start_hold, f"{where}.start_hold", 0.0, 60.0, unit="s")
+    require_number(u.end_hold, f"{where}.end_hold", 0.0, 60.0, unit="s")
+    require_number(u.cutoff_hz, f"{where}.cutoff_hz", 0.0, 100.0, lo_open=True, unit="Hz")
     try:
         needed = standup_duration(scenario)
     except HoapDrakeError as e:

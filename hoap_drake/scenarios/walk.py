@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource
 
-from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
 from hoap_drake.scenarios.station import Station, TaskHandles
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
     no_hook as before_finalize,
@@ -60,6 +60,11 @@ class WalkHandles(TaskHandles):
 
 
 def validate(scenario, where: str) -> None:
+    """The gait, the planner, the footsteps' source (n_steps, or a path on the floor), and a
+    simulation_duration that holds the plan."""
+    from hoap_drake.scenarios.config import FLOOR_HALF_SIZE
+
+    max_steps = 200  # the longest straight walk
     w = scenario.task
     try:
         w.gait.validate()
@@ -68,11 +73,15 @@ def validate(scenario, where: str) -> None:
     w.planner.validate(f"{where}.planner")
     if w.first_swing not in ("R", "L"):
         raise ConfigError(f"{where}.first_swing must be 'R' or 'L', got {w.first_swing!r}")
-    if not w.path and w.n_steps < 1:
-        raise ConfigError(f"{where}.n_steps must be >= 1 for a straight walk")
+    if not w.path:
+        require_number(w.n_steps, f"{where}.n_steps", 1, max_steps, integer=True,
+                       why="the steps of a straight walk")
     for k, point in enumerate(w.path):
-        if len(point) != 2 or not all(np.isfinite(c) for c in point):
+        if len(point) != 2:
             raise ConfigError(f"{where}.path[{k}] must be [x, y] in m, got {point}")
+        for i, value in enumerate(point):
+            require_number(value, f"{where}.path[{k}][{i}]", -FLOOR_HALF_SIZE, FLOOR_HALF_SIZE,
+                           unit="m", why="x, y on the 4 x 4 m floor")
     if w.path and len(w.path) < 2:
         raise ConfigError(f"{where}.path needs at least two waypoints")
     try:

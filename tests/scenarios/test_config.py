@@ -136,7 +136,8 @@ def test_robot_model_must_be_added_by_a_directive(tmp_path):
 
 def test_nonpositive_duration(tmp_path):
     path = _write(tmp_path, _replace("simulation_duration: 5.0", "simulation_duration: -1"))
-    with pytest.raises(ConfigError, match="simulation_duration must be a number of seconds > 0"):
+    with pytest.raises(ConfigError, match=re.escape("simulation_duration = -1.0: must be a "
+                                                    "finite number in (0, 3600] s")):
         load_scenario(path)
 
 
@@ -156,7 +157,8 @@ def test_cli_prints_one_line_and_exits_nonzero(tmp_path, capsys):
     assert cli.main(["run", "standin"]) == 2
     assert "unknown scenario" in capsys.readouterr().err
     assert cli.main(["run", "standing", "--duration", "-2", "--no-record"]) == 2
-    assert "simulation_duration must be a number of seconds > 0, got -2.0" in capsys.readouterr().err
+    assert "simulation_duration = -2.0: must be a finite number in (0, 3600] s" in \
+        capsys.readouterr().err
     assert cli.main(["run", "standing", "--set", "task.motion=3", "--no-record"]) == 2
     assert "--set 'task.motion=3'" in capsys.readouterr().err
 
