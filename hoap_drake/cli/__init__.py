@@ -5,22 +5,28 @@
     hoap-drake standup ... | door ... | identify ... | fractional-approx ... | plan-path ...
 
 Errors print one line (`hoap-drake: error: ...`) and exit with status 2; `--debug` shows the
-traceback instead. A run that completes but whose robot falls exits with status 1.
+traceback instead. A run that completes but whose robot falls exits with status 1. Ctrl-C and
+SIGTERM print one line (`hoap-drake: interrupted at t = 4.2 s; nothing written`) and exit with
+status 130 and 143. Drake's warning about rigid half spaces in deformable contact (the floor's
+half space; the project has no deformable bodies) is filtered out (`_DrakeNoiseFilter`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
+import signal
 import sys
+import threading
 
-from hoap_drake.errors import HoapDrakeError
+from hoap_drake.errors import HoapDrakeError, Terminated
 
 #: The command groups, each with ``add_subcommands(subparsers)``.
 COMMAND_MODULES = ("hoap_drake.cli.scenarios", "hoap_drake.cli.standup", "hoap_drake.cli.door",
                    "hoap_drake.cli.control", "hoap_drake.cli.perception",
-                   "hoap_drake.cli.robot", "hoap_drake.cli.bench")
+                   "hoap_drake.cli.robot", "hoap_drake.cli.bench", "hoap_drake.cli.sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,18 +38,77 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _DrakeNoiseFilter(logging.Filter):
+    """Drops Drake's known-harmless warnings. The one today: registering the floor's half space
+    (models/floor.sdf) makes Drake warn that rigid half spaces are not supported for deformable
+    contact, on every run; the project has no deformable bodies. A box floor would avoid it but
+    moves the contact results (the standing baseline's CoP metrics), so the floor stays."""
+
+    MESSAGES = ("Rigid (non-deformable) half spaces are not currently supported for "
+                "deformable contact",)
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        return not any(m in message for m in self.MESSAGES)
+
+
+def _setup_logging(debug: bool) -> None:
+    logging.basicConfig(level=logging.INFO if debug else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    import pydrake.common  # noqa: F401  (sets the "drake" logger up)
+
+    drake = logging.getLogger("drake")
+    if not any(isinstance(f, _DrakeNoiseFilter) for f in drake.filters):
+        drake.addFilter(_DrakeNoiseFilter())
+    if not debug:
+        # Drake's own INFO lines (the Meshcat URL) are noise in a headless run.
+        drake.setLevel(logging.WARNING)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """SIGTERM raises `Terminated` in the main thread while the command runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupted(args, status: int) -> int:
+    where = f"while running `{args.command}`"
+    staged = args.command == "run"
+    runner = sys.modules.get("hoap_drake.scenarios.runner")
+    if staged and runner is not None:
+        where = runner.PROGRESS.where()
+    print(f"hoap-drake: interrupted {where}"
+          + ("; nothing written" if staged else "; its outputs may be incomplete"),
+          file=sys.stderr)
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.debug else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    if not args.debug:
-        # Drake's own INFO lines (the Meshcat URL) are noise in a headless run.
-        import pydrake.common  # noqa: F401  (sets the "drake" logger up; then quieten it)
-
-        logging.getLogger("drake").setLevel(logging.WARNING)
+    _setup_logging(args.debug)
     try:
-        return args.func(args)
+        with _sigterm_raises():
+            return args.func(args)
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        return _interrupted(args, 130)
+    except Terminated:
+        if args.debug:
+            raise
+        return _interrupted(args, 143)
     except HoapDrakeError as e:
         if args.debug:
             raise

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hoap_drake.errors import ConfigError
-from hoap_drake.io import write_json_atomic
+from hoap_drake.io import check_output_dir, write_json_atomic
 from hoap_drake.learning.door.plan import BEHAVIOURS
 
 __all__ = ["add_subcommands"]
@@ -37,10 +37,8 @@ _log = logging.getLogger(__name__)
 
 
 def _out_dir(args) -> Path:
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
-    return out
+    # Creatable and writable, before any work starts.
+    return check_output_dir(args.out, "--out")
 
 
 def _cmd_demos(args) -> int:

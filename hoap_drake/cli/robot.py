@@ -1,20 +1,20 @@
 """``hoap-drake dynamics | model``: the robot model's commands.
 
 - ``dynamics [--out DIR]``: inverse / forward dynamics of arm circles (thesis fig. 2.19, 2.20).
-- ``model [--check]``: rewrite (or check) ``models/hoap3*.urdf`` from the joint table.
+- ``model [--check]``: rewrite (atomically, file by file) or check ``models/hoap3*.urdf`` from
+  the joint table.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from hoap_drake.errors import HoapDrakeError
+from hoap_drake.io import check_output_dir, write_text_atomic
 
 
 def _cmd_dynamics(args) -> int:
     from hoap_drake.robot.dynamics_demo import run_dynamics_demo
 
-    out = Path(args.out)
+    out = check_output_dir(args.out, "--out")
     summary = run_dynamics_demo(out)
     print(f"dynamics: CRBA vs ABA max |diff| {summary['crba_aba_max_abs_diff']:.2e} rad/s^2, "
           f"vs the trajectory {summary['crba_max_abs_error_vs_reference']:.2e}; outputs in {out}/")
@@ -23,7 +23,7 @@ def _cmd_dynamics(args) -> int:
 
 def _cmd_model(args) -> int:
     from hoap_drake.robot.hoap3 import MODELS_DIR
-    from hoap_drake.robot.urdf import URDF_FILES, hoap3_urdf_text, write_hoap3_urdfs
+    from hoap_drake.robot.urdf import URDF_FILES, hoap3_urdf_text
 
     if args.check:
         stale = [f for c, f in URDF_FILES.items()
@@ -33,7 +33,9 @@ def _cmd_model(args) -> int:
                                  "run `hoap-drake model` to rewrite them")
         print("models are up to date")
         return 0
-    for path in write_hoap3_urdfs(MODELS_DIR):
+    # Each file atomically: an interrupted rewrite never leaves a half-written model.
+    for contact, filename in URDF_FILES.items():
+        path = write_text_atomic(MODELS_DIR / filename, hoap3_urdf_text(contact))
         print(f"wrote {path}")
     return 0
 

@@ -14,6 +14,7 @@ import subprocess
 from pathlib import Path
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.io import check_output_dir, write_text_atomic
 
 #: The main job: the richest scenario that works today.
 MAIN_SCENARIO = "door"
@@ -54,6 +55,7 @@ def _cmd_run(args) -> int:
     if missing:
         raise ConfigError(f"scenario {name} {missing}")
     out = Path(args.out) if args.out else Path("out") / name
+    check_output_dir(out, "--out", replace=True)
     options = RunOptions(quiet=args.quiet, record=False if args.no_record else None)
     if args.no_cache:
         options.cache_dir = None
@@ -96,21 +98,44 @@ def _cmd_diagram(args) -> int:
     from hoap_drake.scenarios.tasks import task_module
 
     name, scenario = load_with_overrides(args.scenario)
+    out_dir = check_output_dir(args.out_dir, "--out-dir")
     module = task_module(scenario.task)
     if module.STANDALONE:
         diagram = module.build_diagram(scenario)
     else:
         diagram = BuildScenarioDiagram(scenario, make_meshcat()).diagram
-    out_dir = Path(args.out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    dot = out_dir / f"{name}.dot"
-    dot.write_text(diagram.GetGraphvizString(max_depth=1))
+    dot = write_text_atomic(out_dir / f"{name}.dot", diagram.GetGraphvizString(max_depth=1))
     print(f"wrote {dot}")
-    if shutil.which("dot"):
+    if shutil.which(DOT):
         svg = out_dir / f"{name}.svg"
-        subprocess.run(["dot", "-Tsvg", str(dot), "-o", str(svg)], check=True)
+        _render_svg(dot, svg)
         print(f"wrote {svg}")
     return 0
+
+
+#: GraphViz's renderer (a module variable, so tests can point it at a failing one).
+DOT = "dot"
+
+
+def _render_svg(dot: Path, svg: Path) -> None:
+    """`dot -Tsvg` into a temporary file, renamed to `svg`; HoapDrakeError on one line if it
+    fails."""
+    from hoap_drake.io import write_atomic
+
+    def render(tmp):
+        try:
+            subprocess.run([DOT, "-Tsvg", str(dot), "-o", tmp], check=True,
+                           capture_output=True, text=True, timeout=300)
+        except subprocess.CalledProcessError as e:
+            lines = (e.stderr or "").strip().splitlines()
+            raise HoapDrakeError(f"`{DOT} -Tsvg {dot}` failed with status {e.returncode}"
+                                 + (f": {lines[-1]}" if lines else "")
+                                 + f"; {dot} is written, {svg} is not") from e
+        except (OSError, subprocess.TimeoutExpired) as e:
+            raise HoapDrakeError(f"`{DOT} -Tsvg {dot}` could not run ({e}); {dot} is written, "
+                                 f"{svg} is not") from e
+
+    write_atomic(svg, render, suffix=".svg")
 
 
 def add_subcommands(sub) -> None:

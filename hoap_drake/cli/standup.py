@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hoap_drake.errors import ConfigError
-from hoap_drake.io import write_json_atomic, write_npz_atomic
+from hoap_drake.io import check_output_dir, write_json_atomic, write_npz_atomic
 
 __all__ = ["add_subcommands"]
 
@@ -39,10 +39,8 @@ def _deg(q) -> list[float]:
 def _out_dir(args) -> Path:
     if not args.out:
         raise ConfigError("--out DIR is required")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
-    return out
+    # Creatable and writable, before any work starts.
+    return check_output_dir(args.out, "--out")
 
 
 def _cmd_demos(args) -> int:

@@ -2,8 +2,11 @@
 
 `run_scenario(scenario, name, out_dir)`: prepare (the task's, cached) -> build (`BuildStation`)
 -> simulate (seeded initial state, the fall monitor; an error raised by a system
-mid-run fails the run with its time) -> outputs, each written atomically:
-``recording.html`` (Meshcat `StaticHtml`), ``summary.json``, ``plots/*.png`` and ``logs.npz``.
+mid-run fails the run with its time) -> outputs: ``recording.html`` (Meshcat `StaticHtml`),
+``summary.json``, ``plots/*.png`` and ``logs.npz``, written into a fresh folder beside
+`out_dir` that replaces it as a whole at the end (`hoap_drake.io.staged_dir`): an interrupted
+or failed run leaves an earlier run's folder as it was. `PROGRESS` says where a run is (its
+phase, the simulated time), for the CLI's line on an interruption.
 The metrics are the station's (`metrics.posture_metrics`) and the task's; the failure is the
 monitor's, else the task's. A standalone task (`tasks.TaskModule`) runs itself. No per-task
 branches: everything task-specific is behind the task module's interface.
@@ -23,7 +26,13 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from tqdm import tqdm
 
 from hoap_drake.errors import HoapDrakeError, SimulationError
-from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
+from hoap_drake.io import (
+    run_summary,
+    staged_dir,
+    write_json_atomic,
+    write_npz_atomic,
+    write_text_atomic,
+)
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.prepare import PrepareContext, default_cache_dir
 from hoap_drake.scenarios.station import (
@@ -37,6 +46,26 @@ from hoap_drake.seeds import derive_seeds
 
 #: Length of one progress-bar chunk of simulated time, s.
 _CHUNK = 0.1
+
+
+@dataclasses.dataclass
+class RunProgress:
+    """Where the current run is: its phase, and the simulator while one is advancing."""
+
+    phase: str = "starting"
+    simulator: Simulator | None = None
+
+    def where(self) -> str:
+        """``at t = 4.2 s`` while simulating, else ``while PHASE``."""
+        if self.simulator is not None:
+            t = self.simulator.get_context().get_time()
+            return f"at t = {t:.1f} s" + ("" if self.phase == "simulating"
+                                         else f" ({self.phase})")
+        return f"while {self.phase}"
+
+
+#: The progress of the run in this process (one at a time; read by the CLI on Ctrl-C).
+PROGRESS = RunProgress()
 
 
 @dataclasses.dataclass
@@ -54,7 +83,10 @@ def prepare_context(options: RunOptions) -> PrepareContext:
     context = PrepareContext(simulate=None, cache_dir=options.cache_dir, quiet=options.quiet)
 
     def run_to_end(scenario):
-        handles, simulator, _ = simulate(scenario, context=context)
+        phase = PROGRESS.phase
+        handles, simulator, _ = simulate(scenario, context=context,
+                                         phase=f"{phase}: replaying a scenario")
+        PROGRESS.phase = phase
         logs = metrics_module.collect_logs(handles, simulator.get_context())
         return handles, logs, handles.monitor.failure
 
@@ -72,11 +104,12 @@ def BuildScenarioDiagram(scenario, meshcat: Meshcat | None = None, *,
 
 
 def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
-             context: PrepareContext | None = None):
+             context: PrepareContext | None = None, phase: str = "simulating"):
     """Prepares, builds and runs the scenario; returns (handles, simulator, wall_time).
 
     With a `meshcat`, the run is recorded into it (`meshcat.StaticHtml()` afterwards); the
-    fall monitor's verdict is ``handles.monitor.failure``.
+    fall monitor's verdict is ``handles.monitor.failure``. `phase` names the simulation in
+    `PROGRESS` while it advances.
     """
     handles = BuildScenarioDiagram(scenario, meshcat, context=context)
     simulator = Simulator(handles.diagram)
@@ -95,6 +128,8 @@ def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
     duration = scenario.simulation_duration
     steps = max(1, int(math.ceil(duration / _CHUNK - 1e-9)))
     start = time.perf_counter()
+    # Left set if an exception (Ctrl-C) leaves the loop, for the time in the CLI's line.
+    PROGRESS.phase, PROGRESS.simulator = phase, simulator
     with tqdm(total=steps, desc="simulating", unit="chunk", disable=quiet, leave=False) as bar:
         for k in range(1, steps + 1):
             try:
@@ -108,6 +143,7 @@ def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
             if monitor.failure is not None:
                 break
     wall = time.perf_counter() - start
+    PROGRESS.simulator = None
     if meshcat is not None and scenario.record:
         meshcat.StopRecording()
         meshcat.PublishRecording()
@@ -123,11 +159,19 @@ def run_scenario(scenario, name: str, out_dir: Path, *, quiet: bool = True,
     """
     options = dataclasses.replace(options or RunOptions(), quiet=quiet,
                                   **({} if record is None else {"record": record}))
-    out_dir = Path(out_dir)
+    PROGRESS.phase, PROGRESS.simulator = "starting", None
+    with staged_dir(out_dir) as staging:
+        return _run_into(scenario, name, staging, options)
+
+
+def _run_into(scenario, name: str, out_dir: Path, options: RunOptions) -> dict:
+    quiet = options.quiet
     module = task_module(scenario.task)
     context = prepare_context(options)
     if module.STANDALONE:
+        PROGRESS.phase = f"running the {module.NAME} experiment"
         return module.run(scenario, name, out_dir, context, options)
+    PROGRESS.phase = "preparing and building the diagram"
     do_record = scenario.record if options.record is None else options.record
     meshcat = make_meshcat() if do_record else None
     try:
@@ -136,6 +180,7 @@ def run_scenario(scenario, name: str, out_dir: Path, *, quiet: bool = True,
     except RuntimeError as e:
         raise SimulationError(f"scenario {name}: Drake failed during the simulation: "
                               f"{' '.join(str(e).split())}") from e
+    PROGRESS.phase = "writing the outputs"
     root = simulator.get_context()
     logs = metrics_module.collect_logs(handles, root)
     metrics = metrics_module.posture_metrics(handles, logs)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoap_drake.errors import ConfigError, DataError
+from hoap_drake.errors import ConfigError, DataError, ModelError
 from hoap_drake.learning.demos.demonstrations import DEFAULT_RTPM_RATE_HZ, DemonstrationSet
 from hoap_drake.learning.standup.problems import (
     DEFAULT_MAX_DELTA,
@@ -216,7 +216,7 @@ def _perturbed_posture(rng, nominal, spread, where):
         q = np.asarray(nominal) + np.radians(rng.uniform(-spread, spread, 3))
         try:
             return check_posture(q, where)
-        except Exception:  # outside a limit: draw again
+        except ModelError:  # outside a limit: draw again (anything else is a bug: raise it)
             continue
     raise ConfigError(f"{where}: could not draw a posture inside the joint limits")
 
