@@ -141,7 +141,8 @@ class SweepConfig:
 
 @dataclasses.dataclass
 class ParallelConfig:
-    """How tuning runs, simulations and the sweep are mapped: ``serial`` or ``process``."""
+    """How tuning runs, simulations and the sweep are mapped: ``serial``, ``process`` or ``dask``
+    (`hoap_drake.parallel`)."""
 
     map: str = "process"
     workers: int = 2

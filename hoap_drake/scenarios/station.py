@@ -43,9 +43,6 @@ from hoap_drake.robot.hoap3 import (
     standing_base_pose,
 )
 
-if typing.TYPE_CHECKING:
-    from hoap_drake.scenarios.config import FallConfig, Scenario
-
 
 @dataclasses.dataclass
 class Station:
@@ -144,7 +141,7 @@ def AddPlantFromDirectives(builder: DiagramBuilder, plant_config, directives, *,
     return plant, scene_graph, added
 
 
-def AddRobotLoggers(builder: DiagramBuilder, scenario: "Scenario", plant: MultibodyPlant,
+def AddRobotLoggers(builder: DiagramBuilder, scenario, plant: MultibodyPlant,
                     scene_graph: SceneGraph, model: ModelInstanceIndex,
                     extra_ports: dict[str, OutputPort]) -> dict[str, VectorLogSink]:
     """Adds the CoP system and the loggers every scenario records (at `scenario.log_period`).
@@ -186,7 +183,7 @@ def AddMeshcatVisualization(builder: DiagramBuilder, visualization, plant: Multi
                              scene_graph=scene_graph, meshcat=meshcat)
 
 
-def initial_base_pose(scenario: "Scenario", plant: MultibodyPlant,
+def initial_base_pose(scenario, plant: MultibodyPlant,
                       model: ModelInstanceIndex) -> RigidTransform:
     """The base pose that stands the initial posture flat on the floor at `robot.initial_xy`."""
     context = plant.CreateDefaultContext()
@@ -196,7 +193,7 @@ def initial_base_pose(scenario: "Scenario", plant: MultibodyPlant,
     return X_WO @ X_OB
 
 
-def BuildStation(scenario: "Scenario", task, prepared=None,
+def BuildStation(scenario, task, prepared=None,
                  meshcat: Meshcat | None = None) -> ScenarioHandles:
     """The scenario's whole diagram: the station of the module docstring around `task` (the
     scenario's task module, `hoap_drake.scenarios.tasks.task_module`), given what its prepare
@@ -218,7 +215,7 @@ def BuildStation(scenario: "Scenario", task, prepared=None,
     return ScenarioHandles(diagram, station, task_handles, loggers, monitor)
 
 
-def set_initial_state(scenario: "Scenario", handles: ScenarioHandles, plant_context,
+def set_initial_state(scenario, handles: ScenarioHandles, plant_context,
                       rng: np.random.Generator) -> None:
     """The initial posture (with the seeded joint noise) standing on the floor, at rest.
 
@@ -244,7 +241,7 @@ class FallMonitor:
     """The simulator monitor of the module docstring; `failure` holds the reason, if any."""
 
     def __init__(self, diagram: Diagram, plant: MultibodyPlant, model: ModelInstanceIndex,
-                 fall: "FallConfig", extra=()):
+                 fall, extra=()):
         self._diagram = diagram
         self._extra = list(extra)
         self._plant = plant

@@ -121,8 +121,8 @@ def test_make_map_kinds():
     assert isinstance(make_map("process", 2), ProcessMap)
     f = lambda fn, xs: list(map(fn, xs))  # noqa: E731
     assert make_map(f) is f
-    with pytest.raises(ConfigError, match="map 'dask'"):
-        make_map("dask")
+    with pytest.raises(ConfigError, match="map 'ray'"):
+        make_map("ray")
 
 
 def test_process_map_keeps_order():
