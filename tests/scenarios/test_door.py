@@ -90,7 +90,7 @@ def test_bad_door_sections_are_named(tmp_path):
         load_scenario(_door_yaml(tmp_path, plan_source="sideways"))
     with pytest.raises(ConfigError, match="task.plan .* is not a file"):
         load_scenario(_door_yaml(tmp_path, plan='"/nonexistent/plan.json"'))
-    with pytest.raises(ConfigError, match="task.release_settle must be a positive"):
+    with pytest.raises(ConfigError, match=r"task.release_settle = 0.0: must be a finite number in \(0, 60\] s"):
         load_scenario(_door_yaml(tmp_path, release_settle="0.0"))
     with pytest.raises(ConfigError, match="task.pull_arm 'limp' must be 'passive' or"):
         load_scenario(_door_yaml(tmp_path, pull_arm="limp"))

@@ -75,7 +75,7 @@ def test_bad_learning_setup_is_rejected(tmp_path):
     for field, bad, match in (("learning_model: robust", "learning_model: both",
                                "task.learning_model 'both' must be"),
                               ("zmp_margin: 0.0", "zmp_margin: 0.06",
-                               r"task.zmp_margin 0.06 m must lie in \[0, 0.054\)")):
+                               r"task.zmp_margin = 0.06: must be a finite number in \[0, 0.054\) m")):
         assert field in text
         path = tmp_path / "bad.yaml"
         path.write_text(text.replace(field, bad))
