@@ -29,6 +29,7 @@ from hoap_drake.scenarios.fractional import FractionalTask
 from hoap_drake.scenarios.perception import PerceptionTask
 from hoap_drake.scenarios.posture import PostureTask
 from hoap_drake.scenarios.stand_up import StandUpTask
+from hoap_drake.scenarios.station import FLOOR_HALF_SIZE
 from hoap_drake.scenarios.walk import WalkTask
 
 #: The task variants a scenario can hold, tagged in YAML by the class name (``!WalkTask``).
@@ -42,7 +43,6 @@ TASK_TYPES = typing.get_args(TaskConfig)
 #: (the trunk frame starts 0.292 m high in the `standing` posture, 0.251 m in `seated`).
 MAX_DURATION = 3600.0
 TIME_STEP = (1e-5, 0.01)
-FLOOR_HALF_SIZE = 2.0
 MAX_JOINT_NOISE = 0.1
 MAX_FALL_HEIGHT = 0.25
 
@@ -288,6 +288,11 @@ def validate_scenario(s: Scenario, where: str) -> None:
         require_finite_fields(s.task, f"{where}: task")
         raise
     require_finite_fields(s.task, f"{where}: task")
+    for name in module.references(s):
+        try:
+            load_scenario(resolve_scenario(name)[1])
+        except ConfigError as e:
+            raise ConfigError(f"{where}: task: the scenario {name!r} it uses: {e}") from e
 
 
 def model_names(s: Scenario) -> list[str]:

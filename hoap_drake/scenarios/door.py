@@ -31,7 +31,10 @@ from hoap_drake.scenarios.door_control import AddDoorArmController, AddDoorTaskS
 from hoap_drake.scenarios.door_metrics import door_failure, door_metrics, door_plots
 from hoap_drake.scenarios.prepare import hash_files
 from hoap_drake.scenarios.station import Station, TaskHandles
-from hoap_drake.scenarios.task_defaults import nothing_needed as needs  # noqa: F401
+from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_references as references,
+    nothing_needed as needs,
+)
 from hoap_drake.scenarios.walk import initial_joint_angles
 from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots
 from hoap_drake.seeds import derive_seeds

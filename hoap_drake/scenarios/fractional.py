@@ -20,8 +20,11 @@ STANDALONE = True
 
 def validate(scenario, where: str) -> None:
     validate_experiment(scenario.task, where)
-    if scenario.task.full_robot.enabled:
-        robot_scenario(scenario)
+
+
+def references(scenario) -> list[str]:
+    """The robot scenario of ``full_robot.scenario`` (a shipped name or a path), when enabled."""
+    return [scenario.task.full_robot.scenario] if scenario.task.full_robot.enabled else []
 
 
 def describe(scenario) -> str:
@@ -44,22 +47,10 @@ def needs(scenario) -> str | None:
     return None
 
 
-def robot_scenario(scenario):
-    """The robot scenario named by ``full_robot.scenario`` (a shipped name or a path), loaded."""
-    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
-
-    name = scenario.task.full_robot.scenario
-    try:
-        _, path = resolve_scenario(name)
-        return load_scenario(path)
-    except HoapDrakeError as e:
-        raise ConfigError(f"full_robot.scenario {name!r}: {e}") from e
-
-
 def run(scenario, name: str, out_dir, context, options) -> dict:
     """The experiment, its outputs written into `out_dir`; returns the summary."""
     c = scenario.task
-    robot = robot_scenario(scenario) if c.full_robot.enabled else None
+    robot = context.load_scenario(c.full_robot.scenario) if c.full_robot.enabled else None
     duration = scenario.simulation_duration
     seeds = derive_seeds(scenario.random_seed)
     return experiment.run(c, name, out_dir, seed=seeds.fractional_tuning, robot_scenario=robot,

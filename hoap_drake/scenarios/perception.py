@@ -39,6 +39,7 @@ from hoap_drake.perception.pipeline import PipelineConfig
 from hoap_drake.planning.com_path import HOAP3_FOOTPRINT_RADIUS, PathConfig
 from hoap_drake.scenarios.station import AddPlantFromDirectives, make_meshcat
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_references as references,
     no_preparation as prepare,
     nothing_needed as needs,
 )

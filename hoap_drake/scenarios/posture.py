@@ -20,6 +20,7 @@ from hoap_drake.robot.hoap3 import complete_posture, posture
 from hoap_drake.robot.joints import JOINT_NAMES
 from hoap_drake.scenarios.station import Station, TaskHandles
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_references as references,
     no_failure as failure,
     no_hook as before_finalize,
     no_metrics as metrics,

@@ -72,11 +72,14 @@ class PrepareContext:
 
     Attributes:
       simulate: runs a scenario to its end; returns (handles, logs, failure or None).
+      load_scenario: loads and validates a scenario by shipped name or path (for tasks that
+        reference another scenario, `references`).
       cache_dir: the cache folder, or None for no caching.
       quiet: no progress output.
     """
 
     simulate: Callable
+    load_scenario: Callable | None = None
     cache_dir: Path | None = dataclasses.field(default_factory=default_cache_dir)
     quiet: bool = True
 

@@ -90,7 +90,13 @@ def prepare_context(options: RunOptions) -> PrepareContext:
         logs = metrics_module.collect_logs(handles, simulator.get_context())
         return handles, logs, handles.monitor.failure
 
+    def load(name_or_path: str):
+        from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+
+        return load_scenario(resolve_scenario(name_or_path)[1])
+
     context.simulate = run_to_end
+    context.load_scenario = load
     return context
 
 

@@ -30,6 +30,7 @@ from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_zmp
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass, trunk_heights
 from hoap_drake.scenarios.prepare import hash_files
 from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.task_defaults import no_references as references  # noqa: F401
 from hoap_drake.seeds import derive_seeds
 
 NAME = "stand_up"

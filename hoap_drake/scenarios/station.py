@@ -44,6 +44,10 @@ from hoap_drake.robot.hoap3 import (
 )
 
 
+#: Half the side of the floor (models/floor.sdf's 4 m square), m: where a robot may start or walk.
+FLOOR_HALF_SIZE = 2.0
+
+
 @dataclasses.dataclass
 class Station:
     """HOAP-3 and its world while the diagram is being built (what a task's `build` gets).

@@ -8,6 +8,11 @@ def nothing_needed(scenario) -> None:
     return None
 
 
+def no_references(scenario) -> list:
+    """``references``: the task loads no other scenario."""
+    return []
+
+
 def no_preparation(scenario, context) -> None:
     """``prepare``: nothing to do before the diagram exists."""
     return None

@@ -7,7 +7,8 @@ interface (`TaskModule`), so the runner and the CLI never branch on the task:
 - ``validate(scenario, where)``: what the typed loader cannot check (ConfigError);
 - ``describe(scenario) -> str``: one line for `hoap-drake list`;
 - ``needs(scenario) -> str | None``: what a run needs that this machine may lack (e.g. the
-  stand-up recording), or None;
+  stand-up recording), or None; ``references(scenario) -> list``: other scenarios it loads
+  (validated with it, handed over by `PrepareContext.load_scenario`);
 - ``prepare(scenario, context) -> prepared``: work done before a diagram exists (identifying a
   model, learning a plan), cached on disk by `PrepareContext.cached`;
 - in the station (``STANDALONE = False``): ``before_finalize(scenario, prepared)`` (a hook on the

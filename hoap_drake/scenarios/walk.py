@@ -13,8 +13,9 @@ import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
-from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.station import FLOOR_HALF_SIZE, Station, TaskHandles
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
+    no_references as references,
     no_hook as before_finalize,
     no_preparation as prepare,
     nothing_needed as needs,
@@ -62,8 +63,6 @@ class WalkHandles(TaskHandles):
 def validate(scenario, where: str) -> None:
     """The gait, the planner, the footsteps' source (n_steps, or a path on the floor), and a
     simulation_duration that holds the plan."""
-    from hoap_drake.scenarios.config import FLOOR_HALF_SIZE
-
     max_steps = 200  # the longest straight walk
     w = scenario.task
     try:

@@ -138,3 +138,10 @@ def test_duration_rescales_the_motion_and_its_regions(tmp_path):
     assert setup.boundaries == pytest.approx((0.0, 1.0, 2.0, 3.0))
     with pytest.raises(ConfigError, match="duration"):
         ex.prepare(config, seed=0, duration=-1.0)
+
+
+def test_a_missing_robot_scenario_is_named_at_load(tmp_path):
+    text = TINY.replace("  full_robot: {enabled: false}", "  full_robot: {enabled: true, scenario: sofa}")
+    with pytest.raises(ConfigError, match=r"frac.yaml: task: the scenario 'sofa' it uses: "
+                                          r"unknown scenario 'sofa'"):
+        _load(_write(tmp_path, text))

@@ -8,7 +8,8 @@ from hoap_drake.errors import ConfigError
 from hoap_drake.scenarios.config import Scenario, TaskConfig, load_typed_file, shipped_scenarios
 from hoap_drake.scenarios.tasks import TASK_MODULES, task_module
 
-COMMON = ["NAME", "USES_ROBOT", "STANDALONE", "validate", "describe", "needs", "prepare"]
+COMMON = ["NAME", "USES_ROBOT", "STANDALONE", "validate", "describe", "needs", "references",
+          "prepare"]
 IN_STATION = ["before_finalize", "build", "metrics", "failure", "plots"]
 STANDALONE = ["run", "build_diagram"]
 
