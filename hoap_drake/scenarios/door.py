@@ -21,21 +21,27 @@ import math
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.tree import ModelInstanceIndex, RevoluteJoint
 
 from hoap_drake.errors import ConfigError, DataError, HoapDrakeError, require_number
 from hoap_drake.learning.door.config import DoorLearnConfig
 from hoap_drake.learning.door.plan import DoorPlan, load_door_plan
 from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix
+from hoap_drake.learning.door.task import DoorTask as DoorTaskModel
 from hoap_drake.robot.hoap3 import GRASP_POINT_H, hand_link_name, posture, posture_vector
-from hoap_drake.scenarios.door_control import AddDoorArmController, AddDoorTaskState, DoorTimeline
+from hoap_drake.scenarios.door_control import (
+    AddDoorArmController,
+    AddDoorTaskState,
+    DoorArmController,
+    DoorTimeline,
+)
 from hoap_drake.scenarios.door_metrics import door_failure, door_metrics, door_plots
 from hoap_drake.scenarios.prepare import hash_files
-from hoap_drake.scenarios.station import Station, TaskHandles
+from hoap_drake.scenarios.station import Station, TaskHandles, initial_joint_angles
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
     no_references as references,
     nothing_needed as needs,
 )
-from hoap_drake.scenarios.walk import initial_joint_angles
 from hoap_drake.scenarios.walk_metrics import walk_metrics, walk_plots
 from hoap_drake.seeds import derive_seeds
 from hoap_drake.walking.footstep_plans import plan_through_poses
@@ -104,7 +110,7 @@ class DoorPrepared:
     plan: DoorPlan
     plans: dict
     selector: SelectorMatrix
-    task: object
+    task: DoorTaskModel | None
 
 
 @dataclasses.dataclass
@@ -117,11 +123,11 @@ class DoorHandles(TaskHandles):
     timeline: DoorTimeline | None = None
     sequence: FootstepSequence | None = None
     grasp: "DoorGrasp | None" = None
-    door_model: object = None
-    hinge: object = None
-    arm: object = None
+    door_model: ModelInstanceIndex | None = None
+    hinge: RevoluteJoint | None = None
+    arm: DoorArmController | None = None
     pass_angle: float = 0.0
-    task: object = None  # the learning's DoorTask (rewards), when learned in the prepare step
+    task: DoorTaskModel | None = None  # the learning's task model (rewards), when learned here
 
 
 def validate(scenario, where: str) -> None:

@@ -21,19 +21,21 @@ import typing
 from pathlib import Path
 
 import numpy as np
+from pydrake.geometry import SceneGraph
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.sensors import CameraConfig
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.sensors import CameraConfig, RgbdSensor
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError
 from hoap_drake.io import run_summary, write_json_atomic, write_npz_atomic, write_text_atomic
-from hoap_drake.perception.camera import AddRoomCamera, DepthNoiseConfig, camera_info
+from hoap_drake.perception.camera import AddRoomCamera, DepthNoise, DepthNoiseConfig, camera_info
 from hoap_drake.perception.environment import (
     write_environment_json,
     write_environment_sdf,
     write_environment_xml,
 )
-from hoap_drake.perception.frontend import AddPerceptionFrontEnd
+from hoap_drake.perception.frontend import AddPerceptionFrontEnd, PerceptionFrontEnd
 from hoap_drake.perception.ground_truth import compare_boxes, floor_errors, true_obstacles
 from hoap_drake.perception.pipeline import PipelineConfig
 from hoap_drake.planning.com_path import HOAP3_FOOTPRINT_RADIUS, PathConfig
@@ -142,16 +144,16 @@ def describe(scenario) -> str:
 
 @dataclasses.dataclass
 class PerceptionHandles:
-    plant: object
-    scene_graph: object
-    sensor: object
-    noise: object
-    front_end: object
-    diagram: object
-    simulator: object = None
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    sensor: RgbdSensor
+    noise: DepthNoise
+    front_end: PerceptionFrontEnd
+    diagram: Diagram
+    simulator: Simulator | None = None
 
 
-def BuildPerceptionDiagram(s: object, meshcat=None) -> PerceptionHandles:
+def BuildPerceptionDiagram(s, meshcat=None) -> PerceptionHandles:
     """The room's plant, the camera and its noise, the front end and (with a Meshcat) the
     visualization."""
     from pydrake.systems.lcm import ApplyLcmBusConfig
@@ -176,7 +178,7 @@ def BuildPerceptionDiagram(s: object, meshcat=None) -> PerceptionHandles:
     return PerceptionHandles(plant, scene_graph, sensor, noise, front, diagram)
 
 
-def build_diagram(config: object):
+def build_diagram(config):
     """The scenario's system diagram (for `hoap-drake diagram`)."""
     return BuildPerceptionDiagram(config).diagram
 
@@ -184,7 +186,7 @@ def build_diagram(config: object):
 # ----------------------------------------------------------------------------- the run
 
 
-def simulate_frames(s: object, meshcat=None, name: str = "perception"):
+def simulate_frames(s, meshcat=None, name: str = "perception"):
     """Builds the diagram and renders ``simulation_duration`` worth of camera frames through the
     front end; returns (handles, root context, true obstacles). The frames' results are in
     ``handles.front_end.results``. With a Meshcat, the run is recorded into it."""
@@ -212,7 +214,7 @@ def simulate_frames(s: object, meshcat=None, name: str = "perception"):
     return h, root, truth
 
 
-def _frame_metrics(result, truth, s: object) -> dict:
+def _frame_metrics(result, truth, s) -> dict:
     env = result.environment
     tall = [t for t in truth if t.size[2] > s.task.targets.min_obstacle_height]
     acc = compare_boxes(env.obstacles, truth, s.task.targets.match_gate_m)
@@ -362,7 +364,7 @@ def _summarise(per_frame, results, truth, s) -> dict:
     }
 
 
-def _failure(m: dict, s: object):
+def _failure(m: dict, s):
     t = s.task.targets
     if m["obstacles_found"] < m["obstacles_true"]:
         return (f"found {m['obstacles_found']} of the {m['obstacles_true']} obstacles taller than "

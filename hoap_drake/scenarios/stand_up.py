@@ -23,10 +23,15 @@ from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError, require_number
+from hoap_drake.learning.standup.identification import IdentificationResult
 from hoap_drake.learning.standup.rewards import reward_profile
 from hoap_drake.robot.hoap3 import TRUNK_BODY, posture, sagittal_posture
 from hoap_drake.robot.recording import load_hoap3_standup, shared_standup_dir, smooth_derivatives
-from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, triple_pendulum_zmp
+from hoap_drake.robot.reduced import (
+    HOAP3_TRIPLE_PENDULUM,
+    TriplePendulumParams,
+    triple_pendulum_zmp,
+)
 from hoap_drake.scenarios.metrics import GRAVITY, robot_mass, trunk_heights
 from hoap_drake.scenarios.prepare import hash_files
 from hoap_drake.scenarios.station import Station, TaskHandles
@@ -80,8 +85,8 @@ class StandUpPrepared:
     qd: np.ndarray
     qdd: np.ndarray
     recorded_zmp: np.ndarray | None  # (K,) m from the ankle, the real robot's, when recorded
-    params: object  # the 3-link model the motion was learned on
-    identification: object  # the IdentificationResult, with learning_model simulated / robust
+    params: TriplePendulumParams  # the 3-link model the motion was learned on
+    identification: IdentificationResult | None  # with learning_model simulated / robust
 
 
 @dataclasses.dataclass
@@ -93,8 +98,8 @@ class StandUpHandles(TaskHandles):
     qd: np.ndarray | None = None
     qdd: np.ndarray | None = None
     recorded_zmp: np.ndarray | None = None
-    params: object = HOAP3_TRIPLE_PENDULUM
-    identification: object = None
+    params: TriplePendulumParams = HOAP3_TRIPLE_PENDULUM
+    identification: IdentificationResult | None = None
     setup: str = "table_3_1"  # StandUpTask.learning_model
     zmp_margin: float = 0.0  # StandUpTask.zmp_margin, m
 

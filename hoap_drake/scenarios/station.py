@@ -197,6 +197,15 @@ def initial_base_pose(scenario, plant: MultibodyPlant,
     return X_WO @ X_OB
 
 
+def initial_joint_angles(station: Station, q0: np.ndarray) -> np.ndarray:
+    """The actuated joint angles (actuator order) of the robot's positions `q0`."""
+    plant = station.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, station.model, q0)
+    return np.array([plant.GetJointByName(n, station.model).get_angle(context)
+                     for n in station.joint_names])
+
+
 def BuildStation(scenario, task, prepared=None,
                  meshcat: Meshcat | None = None) -> ScenarioHandles:
     """The scenario's whole diagram: the station of the module docstring around `task` (the

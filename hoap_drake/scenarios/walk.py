@@ -13,7 +13,12 @@ import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
-from hoap_drake.scenarios.station import FLOOR_HALF_SIZE, Station, TaskHandles
+from hoap_drake.scenarios.station import (
+    FLOOR_HALF_SIZE,
+    Station,
+    TaskHandles,
+    initial_joint_angles,
+)
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
     no_references as references,
     no_hook as before_finalize,
@@ -134,15 +139,6 @@ def build(station: Station, scenario, prepared) -> WalkHandles:
     }
     return WalkHandles(initial_joint_angles(station, stack.initial_positions), ports,
                        initial_positions=stack.initial_positions, stack=stack)
-
-
-def initial_joint_angles(station: Station, q0: np.ndarray) -> np.ndarray:
-    """The actuated joint angles (actuator order) of the robot's positions `q0`."""
-    plant = station.plant
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, station.model, q0)
-    return np.array([plant.GetJointByName(n, station.model).get_angle(context)
-                     for n in station.joint_names])
 
 
 def metrics(handles, logs: dict) -> dict:
