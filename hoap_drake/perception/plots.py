@@ -152,25 +152,21 @@ def _frame_times(path, results):
 
 def draw_in_meshcat(meshcat, result, plan, s, handles) -> None:
     """The labelled cloud, the perceived boxes, the free-space start / goal and the COM path."""
-    from pydrake.geometry import Box, Rgba, Sphere
-    from pydrake.math import RigidTransform
+    from pydrake.geometry import Rgba
 
+    from hoap_drake.meshcat_draw import draw_box, draw_marker, draw_polyline
     from hoap_drake.perception.environment import obstacle_pose
     from hoap_drake.perception.frontend import labelled_cloud
 
     meshcat.SetObject("perception/cloud", labelled_cloud(result), point_size=0.012)
     for o in result.environment.obstacles:
-        meshcat.SetObject(f"perception/boxes/{o.id}", Box(*np.maximum(o.size, 1e-3)),
-                          Rgba(0.2, 0.2, 0.25, 0.35))
-        meshcat.SetTransform(f"perception/boxes/{o.id}", obstacle_pose(o))
-    z = 0.01
-    meshcat.SetObject("perception/start", Sphere(0.03), Rgba(0.1, 0.7, 0.2, 1))
-    meshcat.SetTransform("perception/start", RigidTransform([*s.planner.start_xy, z]))
-    meshcat.SetObject("perception/goal", Sphere(0.03), Rgba(0.85, 0.1, 0.1, 1))
-    meshcat.SetTransform("perception/goal", RigidTransform([*s.planner.goal_xy, z]))
+        draw_box(meshcat, f"perception/boxes/{o.id}", o.size, obstacle_pose(o))
+    draw_marker(meshcat, "perception/start", [*s.planner.start_xy, 0.01],
+                rgba=Rgba(0.1, 0.7, 0.2, 1))
+    draw_marker(meshcat, "perception/goal", [*s.planner.goal_xy, 0.01],
+                rgba=Rgba(0.85, 0.1, 0.1, 1))
     if plan is not None:
-        P = np.column_stack([plan.path, np.full(len(plan.path), z)]).T
-        meshcat.SetLine("perception/com_path", P, 4.0, Rgba(0.9, 0.1, 0.1, 1))
+        draw_polyline(meshcat, "perception/com_path", plan.path, z=0.01)
     sensor_pose = s.camera.X_PB.GetDeterministicValue()
-    meshcat.SetObject("perception/camera", Box(0.18, 0.05, 0.04), Rgba(0.1, 0.1, 0.1, 1))
-    meshcat.SetTransform("perception/camera", sensor_pose)
+    draw_box(meshcat, "perception/camera", (0.18, 0.05, 0.04), sensor_pose,
+             Rgba(0.1, 0.1, 0.1, 1))
