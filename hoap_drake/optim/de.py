@@ -20,15 +20,20 @@ Derivations and findings: docs/optimisation.md#differential-evolution-adapter
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import logging
 import math
+import os
 import time
+from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.optimize import NonlinearConstraint, differential_evolution
+from scipy.optimize import NonlinearConstraint
 
-from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.errors import ConfigError, DataError, HoapDrakeError
+from hoap_drake.io import write_npz_atomic
 
 __all__ = [
     "DeOptions",
@@ -72,6 +77,8 @@ class DeOptions:
         x0: optional candidate placed in the initial population (e.g. a known feasible answer).
         progress: show a tqdm bar per generation.
         description: a name for messages (e.g. "imitation (eq. 3.14)").
+        checkpoint: a folder for the run's state, saved atomically after every generation;
+            a run that finds a state there goes on from it (another problem's: ConfigError).
     """
 
     seed: int
@@ -85,6 +92,7 @@ class DeOptions:
     x0: Sequence[float] | None = None
     progress: bool = False
     description: str = "program"
+    checkpoint: str | os.PathLike | None = None
 
     def __post_init__(self):
         if not isinstance(self.seed, (int, np.integer)) or isinstance(self.seed, bool):
@@ -458,11 +466,90 @@ def _infeasible_message(description, violations_best, population_violations) -> 
     )
 
 
+def _scipy_solver():
+    """scipy's ``DifferentialEvolutionSolver``: the engine of ``differential_evolution``, run
+    here one generation at a time so that its state can be saved and restored between
+    generations (``differential_evolution`` itself cannot resume)."""
+    try:
+        from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
+    except ImportError as e:  # pragma: no cover - scipy moved its private module
+        raise ConfigError(f"this scipy ({e}) has no DifferentialEvolutionSolver; install the "
+                          "scipy version pyproject.toml names") from e
+    return DifferentialEvolutionSolver
+
+
+#: scipy's messages (scipy.optimize._optimize._status_message).
+_MESSAGE_MAXITER = "Maximum number of iterations has been exceeded."
+_MESSAGE_CONVERGED = "Optimization terminated successfully."
+
+
+def _fingerprint(prog, options: DeOptions, lower, upper, costs, constraints) -> str:
+    """SHA-256 of what fixes a run: the options but ``progress`` / ``checkpoint``, the box,
+    the costs' and constraints' names and bounds, and the program's cost and violations at the
+    box's centre (so that the same program over other data differs too)."""
+    centre = 0.5 * (lower + upper)
+    cost, viol = evaluate_population(prog, centre)
+    settings = {k: v for k, v in dataclasses.asdict(options).items()
+                if k not in ("progress", "checkpoint")}
+    settings["x0"] = None if options.x0 is None else [float(v).hex() for v in options.x0]
+    settings["mutation"] = [float(v).hex() for v in np.atleast_1d(options.mutation)]
+    doc = {
+        "options": {k: (v if not isinstance(v, float) else v.hex()) for k, v in settings.items()},
+        "lower": [float(v).hex() for v in lower], "upper": [float(v).hex() for v in upper],
+        "costs": [name for name, _ in costs],
+        "constraints": [[name, [float(v).hex() for v in lb], [float(v).hex() for v in ub]]
+                        for name, _, lb, ub in constraints],
+        "centre_cost": float(cost[0]).hex(),
+        "centre_violations": {k: float(v[0]).hex() for k, v in viol.items()},
+    }
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+#: The file of a DE checkpoint folder (one .npz, replaced atomically every generation).
+CHECKPOINT_FILE = "de_state.npz"
+
+
+def _save_state(folder: Path, solver, meta: dict) -> None:
+    # Everything of the solver a generation changes (checked against vars(solver)): the
+    # population and its energies, feasibility and violations, the generator, the shuffled
+    # index the samples are drawn from, the dithered F, the evaluation count.
+    meta = dict(meta, rng=solver.random_number_generator.bit_generator.state,
+                nfev=int(solver._nfev), scale=np.asarray(solver.scale, dtype=float).tolist())
+    write_npz_atomic(folder / CHECKPOINT_FILE, population=solver.population,
+                     random_population_index=solver._random_population_index,
+                     population_energies=solver.population_energies, feasible=solver.feasible,
+                     constraint_violation=solver.constraint_violation,
+                     meta=np.array(json.dumps(meta)))
+
+
+def _load_state(folder: Path, fingerprint: str, description: str) -> dict | None:
+    path = folder / CHECKPOINT_FILE
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            state = {k: data[k] for k in ("population", "population_energies", "feasible",
+                                          "constraint_violation", "random_population_index")}
+            meta = json.loads(str(data["meta"]))
+    except (OSError, ValueError, KeyError, json.JSONDecodeError) as e:
+        raise DataError(f"{path}: not a readable DE checkpoint ({type(e).__name__}: {e}); "
+                        f"remove it to start {description} again") from e
+    if meta.get("fingerprint") != fingerprint:
+        raise ConfigError(f"{description}: the resume folder {folder} holds the state of another "
+                          f"problem ({meta.get('description', '?')!r}: its program, options or "
+                          f"seed differ); give a new folder, or the one this problem wrote")
+    state["meta"] = meta
+    return state
+
+
 def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeResult:
     """Minimise the program's total cost by Differential Evolution subject to its constraints.
 
     What is read from ``prog``: docs/optimisation.md#what-the-adapter-reads-from-the-program.
-    Raises ``InfeasibleProgramError`` (unless ``require_feasible`` is false) when the best final
+    With ``options.checkpoint`` (a folder) the state after every generation is saved there
+    atomically, and a run finds it there and goes on from it: the result equals the
+    uninterrupted run's bit for bit (docs/optimisation.md#checkpoint-and-resume). Raises
+    ``InfeasibleProgramError`` (unless ``require_feasible`` is false) when the best final
     candidate violates a constraint, naming the binding constraint.
     """
     if not isinstance(options, DeOptions):
@@ -508,49 +595,95 @@ def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeRe
             return out.T if np.ndim(Xt) == 2 else out[0]
         scipy_constraints.append(NonlinearConstraint(fun, lb, ub))
 
+    folder = fingerprint = state = None
+    if options.checkpoint is not None:
+        folder = Path(options.checkpoint)
+        fingerprint = _fingerprint(prog, options, lower, upper, costs, constraints)
+        state = _load_state(folder, fingerprint, options.description)
+
+    # What differential_evolution(..., polish=False, updating="deferred", vectorized=True)
+    # does, one generation at a time.
+    solver = _scipy_solver()(
+        objective, list(zip(lower, upper)), strategy=options.strategy,
+        maxiter=int(options.max_generations), popsize=1, tol=float(options.tol),
+        atol=float(options.atol), mutation=options.mutation,
+        recombination=float(options.recombination),
+        rng=np.random.default_rng(rng.integers(2**63)), polish=False, init=init, x0=x0,
+        updating="deferred", vectorized=True, constraints=scipy_constraints)
     history: list[float] = []
+    generation, finished, converged, spent = 0, False, False, 0.0
+    if state is not None:
+        meta = state["meta"]
+        solver.population = state["population"]
+        solver.population_energies = state["population_energies"]
+        solver.feasible = state["feasible"]
+        solver.constraint_violation = state["constraint_violation"]
+        solver._random_population_index = state["random_population_index"]
+        solver._nfev = int(meta["nfev"])
+        scale = meta["scale"]   # F, or the dither range until generation 1 draws one
+        solver.scale = tuple(scale) if isinstance(scale, list) else float(scale)
+        solver.random_number_generator.bit_generator.state = meta["rng"]
+        generation, finished, converged = int(meta["generation"]), bool(meta["finished"]), \
+            bool(meta["converged"])
+        history = [float(v) for v in meta["history"]]
+        evaluations[0] = int(meta["evaluations"])
+        spent = float(meta["wall_time_s"])
+        _log.info("%s: resumed from %s at generation %d", options.description, folder,
+                  generation)
+    maxiter = int(options.max_generations)
     bar = None
-    if options.progress:
+    if options.progress and not finished:
         from tqdm import tqdm
-        bar = tqdm(total=int(options.max_generations), desc=options.description, unit="gen",
+        bar = tqdm(total=maxiter, initial=generation, desc=options.description, unit="gen",
                    leave=False)
-
-    def callback(intermediate_result):
-        history.append(float(intermediate_result.fun))
-        if bar is not None:
-            bar.update(1)
-
     start = time.perf_counter()
+
+    def checkpoint():
+        if folder is not None:
+            _save_state(folder, solver, {
+                "fingerprint": fingerprint, "description": options.description,
+                "generation": generation, "finished": finished, "converged": converged,
+                "history": history, "evaluations": evaluations[0],
+                "wall_time_s": spent + time.perf_counter() - start})
+
     try:
-        res = differential_evolution(
-            objective,
-            list(zip(lower, upper)),
-            strategy=options.strategy,
-            maxiter=int(options.max_generations),
-            popsize=1,
-            tol=float(options.tol),
-            atol=float(options.atol),
-            mutation=options.mutation,
-            recombination=float(options.recombination),
-            rng=np.random.default_rng(rng.integers(2**63)),
-            callback=callback,
-            polish=False,
-            init=init,
-            x0=x0,
-            updating="deferred",
-            vectorized=True,
-            constraints=scipy_constraints,
-        )
+        with solver:
+            if generation == 0 and not finished:
+                # The initial population's energies (feasible members only), as solve() does.
+                if np.all(np.isinf(solver.population_energies)):
+                    solver.feasible, solver.constraint_violation = (
+                        solver._calculate_population_feasibilities(solver.population))
+                    solver.population_energies[solver.feasible] = (
+                        solver._calculate_population_energies(
+                            solver.population[solver.feasible]))
+                    solver._promote_lowest_energy()
+                checkpoint()
+            while not finished:
+                next(solver)
+                generation += 1
+                history.append(float(solver.population_energies[0]))
+                if bar is not None:
+                    bar.update(1)
+                converged = bool(solver.converged())
+                finished = converged or generation >= maxiter
+                checkpoint()
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - start
-    x = np.asarray(res.x, dtype=float)
+    wall = spent + time.perf_counter() - start
+    x = np.asarray(solver.x, dtype=float)
+    message = _MESSAGE_CONVERGED if converged else _MESSAGE_MAXITER
     cost, viol = evaluate_population(prog, x)
     violations = {k: float(v[0]) for k, v in viol.items()}
     feasible = all(v <= FEASIBILITY_TOL for v in violations.values())
-    population = np.asarray(getattr(res, "population", x[None, :]), dtype=float)
-    population_costs = np.asarray(getattr(res, "population_energies", [res.fun]), dtype=float)
+    if solver._wrapped_constraints:
+        maxcv = float(np.max(np.concatenate([c.violation(x) for c in
+                                             solver._wrapped_constraints])))
+        if maxcv > 0:
+            converged = False
+            message = f"The solution does not satisfy the constraints, MAXCV = {maxcv}"
+    population = np.asarray(solver._scale_parameters(solver.population), dtype=float)
+    population_costs = np.asarray(solver.population_energies, dtype=float).copy()
     if not feasible and require_feasible:
         _, pop_viol = evaluate_population(prog, population)
         raise InfeasibleProgramError(
@@ -561,10 +694,10 @@ def solve_de(prog, options: DeOptions, *, require_feasible: bool = True) -> DeRe
         cost=float(cost[0]),
         feasible=feasible,
         violations=violations,
-        generations=int(res.nit),
+        generations=generation,
         evaluations=int(evaluations[0]),
-        converged=bool(res.success) if feasible else False,
-        message=str(res.message),
+        converged=converged if feasible else False,
+        message=message,
         wall_time_s=wall,
         population=population,
         population_costs=population_costs,
