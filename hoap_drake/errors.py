@@ -18,6 +18,11 @@ class ConfigError(HoapDrakeError):
     """A scenario or configuration file (or a value in one) is invalid."""
 
 
+class OrderError(ConfigError):
+    """An order (plain English, `hoap_drake.planning.orders`) that does not parse, or that the
+    planner cannot carry out (`hoap_drake.planning.skills`); the message says why."""
+
+
 class ModelError(HoapDrakeError):
     """A model, joint, posture or limit is invalid."""
 

@@ -26,7 +26,8 @@ from hoap_drake.errors import HoapDrakeError, Terminated
 #: The command groups, each with ``add_subcommands(subparsers)``.
 COMMAND_MODULES = ("hoap_drake.cli.scenarios", "hoap_drake.cli.standup", "hoap_drake.cli.door",
                    "hoap_drake.cli.control", "hoap_drake.cli.perception",
-                   "hoap_drake.cli.robot", "hoap_drake.cli.bench", "hoap_drake.cli.sweep")
+                   "hoap_drake.cli.robot", "hoap_drake.cli.bench", "hoap_drake.cli.sweep",
+                   "hoap_drake.cli.orders")
 
 
 def build_parser() -> argparse.ArgumentParser:
