@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoap_drake.errors import ConfigError
+from hoap_drake.errors import ConfigError, DataError
 from hoap_drake.io import check_output_dir, write_json_atomic, write_npz_atomic
 
 __all__ = ["add_subcommands"]
@@ -238,12 +238,19 @@ def _cmd_identify(args) -> int:
             "peak_torque_nm": res.thesis_peak_torque_nm.tolist(),
         },
         "at_least_as_good_as_table_3_1": res.zmp_mae_m <= res.thesis_zmp_mae_m,
+        "accepted": res.accepted,
+        "problems": list(res.problems),
+        "at_bounds": list(res.at_bounds),
+        "zmp_constant_mae_m": res.zmp_constant_mae_m,
         "de": {"population": 15, "generations": res.de_generations,
                "evaluations": res.de_evaluations, "strategy": "best1exp", "F": 0.8, "CR": 0.8},
         "wall_time_s": res.wall_time_s,
         "plots": [str(plot.relative_to(out))],
     }
     write_json_atomic(out / "summary.json", summary)
+    if not res.accepted:
+        raise DataError(f"identify: the fit is refused ({'; '.join(res.problems)}); "
+                        f"{out / 'summary.json'} says accepted: false")
     print(f"identify: ZMP MAE {1000 * res.zmp_mae_m:.2f} mm (table 3.1: "
           f"{1000 * res.thesis_zmp_mae_m:.2f} mm), l = "
           f"{np.round(res.params.lengths, 4).tolist()} m, m = "

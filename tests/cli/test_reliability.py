@@ -274,3 +274,78 @@ def test_unexpected_exceptions_are_not_could_not_draw_a_posture(monkeypatch):
     monkeypatch.setattr(standup, "check_posture", bug)
     with pytest.raises(TypeError, match="a bug"):
         standup._perturbed_posture(np.random.default_rng(0), np.zeros(3), 4.0, "test")
+
+
+# Issue 17, item 4: `identify` refuses a fit the data did not make.
+
+def _chain_stand_up(seconds=3.0, rate=500.0):
+    """Smooth 3-link angles and the exact ZMP of a known chain (eq. 2.55) for them."""
+    from hoap_drake.learning.demos.chain import chain_zmp
+    from hoap_drake.robot.recording import smooth_derivatives
+
+    t = np.arange(0.0, seconds, 1.0 / rate)
+    u = 0.5 - 0.5 * np.cos(np.pi * t / seconds)
+    q = np.column_stack([0.3 * (1 - u) + 0.05 * np.sin(3 * t),
+                         -1.2 * (1 - u) + 0.1 * np.sin(2 * t),
+                         0.6 * np.sin(np.pi * u) + 0.1 * (1 - u)])
+    qs, qd, qdd = smooth_derivatives(t, q)
+    return t, q, chain_zmp(np.array([0.16, 0.23, 0.26]), np.array([0.3, 1.0, 3.9]), qs, qd, qdd)
+
+
+def test_a_fit_of_a_chains_own_zmp_is_accepted():
+    from hoap_drake.learning.standup.identification import identify_chain
+
+    t, q, zmp = _chain_stand_up()
+    res = identify_chain(t, q, zmp, seed=0, max_generations=20)
+    assert res.accepted, res.problems
+    assert res.zmp_mae_m < 0.2 * res.zmp_constant_mae_m
+    assert res.zmp_constant_mae_m == pytest.approx(np.mean(np.abs(zmp - np.median(zmp))))
+
+
+def test_a_fit_of_random_data_is_refused():
+    from hoap_drake.learning.standup.identification import MAX_ERROR_RATIO, identify_chain
+
+    t, q, _ = _chain_stand_up()
+    zmp = np.random.default_rng(1).uniform(-0.3, 0.3, t.size)
+    res = identify_chain(t, q, zmp, seed=0, max_generations=20)
+    assert not res.accepted
+    assert res.zmp_mae_m > MAX_ERROR_RATIO * res.zmp_constant_mae_m
+    assert any("does not explain the measured ZMP" in p for p in res.problems)
+
+
+def test_parameters_at_their_bounds_are_named():
+    from hoap_drake.learning.standup.identification import IDENTIFICATION_BOUNDS, fit_problems
+
+    lo, hi = IDENTIFICATION_BOUNDS
+    zmp = np.linspace(-0.05, 0.05, 101)
+    inside = 0.5 * (lo + hi)
+    assert fit_problems(inside, IDENTIFICATION_BOUNDS, 0.001, zmp)[::2] == ((), ())
+    x = inside.copy()
+    x[3] = lo[3]  # one mass at its bound: the other two still set the ratios
+    assert fit_problems(x, IDENTIFICATION_BOUNDS, 0.001, zmp)[::2] == (("m1",), ())
+    x[[1, 4]] = hi[1], hi[4]
+    at, _, problems = fit_problems(x, IDENTIFICATION_BOUNDS, 0.001, zmp)
+    assert at == ("l2", "m1", "m2")
+    assert len(problems) == 2 and "l2 at the bound" in problems[0] and "m1, m2" in problems[1]
+
+
+def _random_recording(folder, samples=600, seed=0):
+    rng = np.random.default_rng(seed)
+    folder.mkdir()
+    rows = ["2;" + ";".join(str(v) for v in rng.integers(-20000, 20000, 24))
+            for _ in range(samples)]
+    (folder / "levantate_sinRs.csv").write_text("\n".join(rows) + "\n")
+    for side in ("left", "right"):
+        (folder / f"ZMP_{side}_leg").write_text("\n".join(
+            " ".join(f"{v:.4f}" for v in rng.uniform(-300, 300, 3)) for _ in range(samples)))
+    return folder
+
+
+def test_identify_refuses_random_data_and_marks_its_outputs(tmp_path, capsys):
+    folder = _random_recording(tmp_path / "random")
+    out = tmp_path / "out"
+    assert cli.main(["identify", str(folder), "--out", str(out), "--quiet"]) == 2
+    _one_error_line(capsys, "the fit is refused", "does not explain the measured ZMP",
+                    "accepted: false")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["accepted"] is False and summary["problems"]

@@ -1,7 +1,8 @@
 """C3D motion-capture files (ezc3d): marker trajectories in, marker trajectories out; gaps.
 
 ``read_c3d_markers(path, marker_map)`` -> ``C3dMarkers`` (rate, unit-scaled positions in m,
-checked frame rate; ``TrialRejected`` for unusable trials); ``write_c3d_markers`` writes
+checked frame rate; ``TrialRejected`` for unusable trials, e.g. a file holding fewer frames
+than its header declares: ``declared_frames``); ``write_c3d_markers`` writes
 them; ``markers_as_read`` is what the reader returns for such a file, without the file
 (float32 storage); ``fill_gaps`` fills short marker gaps (``DEFAULT_MAX_GAP_S``) by cubic
 splines.
@@ -14,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import struct
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -30,6 +32,7 @@ __all__ = [
     "MIN_FRAME_RATE_HZ",
     "C3dMarkers",
     "TrialRejected",
+    "declared_frames",
     "read_c3d_markers",
     "write_c3d_markers",
     "markers_as_read",
@@ -80,6 +83,41 @@ def _labels(params) -> list[str]:
     return labels
 
 
+def declared_frames(path: str | os.PathLike) -> tuple[int, int]:
+    """``(declared, held)``: the frame count the C3D header states (its first and last frame
+    numbers) and the number of whole frames the file's bytes hold from the header's data
+    block on. ezc3d reads a file cut short as a shorter trial (and rewrites its header to
+    match), so the reader compares these itself. ``DataError`` for a file too short or too odd
+    to hold a C3D header."""
+    path = Path(path)
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        header = f.read(512)
+        if len(header) < 512 or header[1] != 0x50:
+            raise DataError(f"{path}: not a readable C3D file (no 512-byte header with the 0x50 "
+                            "key); re-export it")
+        parameter_block = header[0]
+        f.seek(max(parameter_block - 1, 0) * 512 + 3)
+        processor = f.read(1)
+    # Parameter section's processor type: 84 Intel, 85 DEC (little-endian words), 86 MIPS.
+    if not processor or processor[0] not in (84, 85, 86):
+        raise DataError(f"{path}: not a readable C3D file (its parameter section states no "
+                        "processor type, 84-86); re-export it")
+    order = ">" if processor[0] == 86 else "<"
+    points, analog, first, last = struct.unpack(order + "4H", header[2:10])
+    data_block = struct.unpack(order + "H", header[16:18])[0]
+    # The scale's sign says integer (> 0) or float (< 0) storage; its sign bit sits in byte 15
+    # (Intel), 13 (DEC: words swapped) or 12 (MIPS).
+    sign_byte = {84: 15, 85: 13, 86: 12}[processor[0]]
+    word = 4 if header[sign_byte] & 0x80 else 2
+    declared = last - first + 1
+    frame_bytes = (4 * points + analog) * word
+    if frame_bytes == 0 or data_block < 1:
+        return declared, 0 if declared > 0 else declared
+    held = max(size - (data_block - 1) * 512, 0) // frame_bytes
+    return declared, int(held)
+
+
 def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = None, *,
                      required: Sequence[str] = REQUIRED,
                      expected_rate: float | None = None) -> C3dMarkers:
@@ -89,6 +127,12 @@ def read_c3d_markers(path: str | os.PathLike, marker_map: MarkerMap | None = Non
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: C3D file not found")
+    declared, held = declared_frames(path)
+    if held < declared:
+        raise TrialRejected(
+            f"{path}: the C3D header declares {declared} frames but the file holds only {held} "
+            f"({path.stat().st_size} bytes); the file was cut short (copy it again); the trial "
+            f"is rejected")
     try:
         c3d = ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises plain RuntimeError / IOError for bad files

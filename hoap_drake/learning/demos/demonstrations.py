@@ -138,11 +138,13 @@ class Participant:
 
 @dataclasses.dataclass
 class DemonstrationSet:
-    """All participants of a folder."""
+    """All participants of a folder; ``skipped`` the subfolders holding trials but no
+    ``participant.json`` (path, why), each also logged as a warning."""
 
     folder: Path
     participants: list[Participant]
     marker_map: MarkerMap
+    skipped: list[tuple[str, str]] = dataclasses.field(default_factory=list)
 
     @property
     def trials(self) -> list[tuple[Participant, HumanTrial]]:
@@ -150,7 +152,9 @@ class DemonstrationSet:
 
     @property
     def rejected(self) -> list[tuple[str, str]]:
-        return [r for p in self.participants for r in p.rejected]
+        """Everything of the folder not learned from, with why: the skipped participant
+        folders, then every participant's rejected trials."""
+        return list(self.skipped) + [r for p in self.participants for r in p.rejected]
 
 
 def _field(data, key, path, kind, required=True):
@@ -246,20 +250,41 @@ def load_participant(folder: str | os.PathLike, marker_map: MarkerMap | None = N
             f"{folder / SIDECAR}: field 'trials' says {info.trials} but the folder has "
             f"{len(files)} C3D files; fix the sidecar or add the missing trials"
         )
-    return participant_from_markers(
-        info, folder,
-        ((path, read_c3d_markers(path, marker_map, expected_rate=info.frame_rate_hz))
-         for path in files),
-        max_gap_s=max_gap_s)
+    rejected: list[tuple[str, str]] = []
+
+    def readable():
+        for path in files:
+            try:
+                yield path, read_c3d_markers(path, marker_map, expected_rate=info.frame_rate_hz)
+            except TrialRejected as exc:  # e.g. cut short: this trial only
+                rejected.append((str(path), str(exc)))
+                _log.warning("%s", exc)
+
+    return participant_from_markers(info, folder, readable(), max_gap_s=max_gap_s,
+                                    rejected=rejected)
+
+
+def _body_length(track) -> float:
+    """Ankle-knee + knee-hip + hip-shoulder (m), medians over the frames of one trial."""
+    shank, thigh, _ = np.median(segment_lengths(track), axis=0)
+    return float(shank + thigh + np.median(np.linalg.norm(track.shoulder - track.hip, axis=1)))
 
 
 def participant_from_markers(info: ParticipantInfo, folder: str | os.PathLike, trials, *,
-                             max_gap_s: float = DEFAULT_MAX_GAP_S) -> Participant:
+                             max_gap_s: float = DEFAULT_MAX_GAP_S,
+                             rejected: list | None = None) -> Participant:
     """``load_participant`` after the reading: ``info`` (the sidecar), ``trials`` an iterable
-    of ``(path, C3dMarkers)`` in file order (e.g. ``c3d.markers_as_read``)."""
+    of ``(path, C3dMarkers)`` in file order (e.g. ``c3d.markers_as_read``); ``rejected``
+    (path, why) pairs of trials already dropped (extended in place, e.g. while ``trials`` is
+    read).
+
+    Per trial: gaps filled (a long one drops the trial) and the body's size checked against
+    the sidecar's height (a trial in the wrong units, or of someone else, is dropped); each
+    drop is a warning and a ``rejected`` entry. ``DataError`` when nothing is left."""
     folder = Path(folder)
     raw = []
-    rejected = []
+    rejected = [] if rejected is None else rejected
+    expected = _BODY_RATIO * info.height_m
     for path, markers in trials:
         if info.name is not None and markers.subject is not None and markers.subject != info.name:
             raise DataError(
@@ -273,7 +298,25 @@ def participant_from_markers(info: ParticipantInfo, folder: str | os.PathLike, t
             rejected.append((str(path), str(exc)))
             _log.warning("%s", exc)
             continue
-        raw.append((path, markers.rate, sagittal_track(filled, str(path)), gaps))
+        track = sagittal_track(filled, str(path))
+        raw.append((path, markers.rate, track, gaps, markers.unit, _body_length(track)))
+    # A trial whose body does not match the sidecar's height is dropped (wrong units, another
+    # person); when none matches, the sidecar is the likelier culprit (below).
+    sized = [r for r in raw if abs(r[-1] / expected - 1.0) <= _BODY_TOLERANCE]
+    if sized:
+        for path, _, _, _, unit, body in raw:
+            if abs(body / expected - 1.0) <= _BODY_TOLERANCE:
+                continue
+            reason = (f"{path}: the markers' ankle-knee-hip-shoulder length is {body:.4g} m (a "
+                      f"body about {body / _BODY_RATIO:.3g} m tall, POINT:UNITS {unit!r}) but "
+                      f"{SIDECAR} gives height_m = {info.height_m} m, as the other trials "
+                      f"match; the file's units or its participant are wrong; the trial is "
+                      f"rejected")
+            rejected.append((str(path), reason))
+            _log.warning("%s", reason)
+        raw = [r[:4] for r in sized]
+    else:
+        raw = [r[:4] for r in raw]
     if not raw:
         raise DataError(
             f"{folder}: every trial was rejected ({rejected[0][1]}); nothing left to learn from"
@@ -288,7 +331,6 @@ def participant_from_markers(info: ParticipantInfo, folder: str | os.PathLike, t
     hip_shoulder = np.median(np.concatenate(
         [np.linalg.norm(tr.shoulder - tr.hip, axis=1) for _, _, tr, _ in raw]))
     body = lengths[0] + lengths[1] + hip_shoulder
-    expected = _BODY_RATIO * info.height_m
     if abs(body / expected - 1.0) > _BODY_TOLERANCE:
         raise DataError(
             f"{folder / SIDECAR}: height_m = {info.height_m} m, but the markers' ankle-knee-hip-"
@@ -330,26 +372,36 @@ def load_demonstrations(folder: str | os.PathLike, marker_map: MarkerMap | None 
     if marker_map is None and (folder / MARKER_TABLE).is_file():
         marker_map = MarkerMap.from_json(folder / MARKER_TABLE)
     marker_map = marker_map or MarkerMap()
-    subfolders = sorted(p for p in folder.iterdir() if p.is_dir() and (p / SIDECAR).is_file())
+    subfolders, skipped = [], []
+    for p in sorted(p for p in folder.iterdir() if p.is_dir()):
+        if (p / SIDECAR).is_file():
+            subfolders.append(p)
+        elif _trial_files(p):
+            why = (f"{p}: holds {len(_trial_files(p))} C3D trial(s) but no {SIDECAR} (the "
+                   f"sidecar is written last: an interrupted writer leaves such a folder); "
+                   f"skipped: write its {SIDECAR} or generate the set again")
+            skipped.append((str(p), why))
+            _log.warning("%s", why)
     if not subfolders:
         raise DataError(
             f"{folder}: no participant folders (subfolders with {SIDECAR}); generate a synthetic "
             f"set with `hoap-drake standup demos --out DIR`"
         )
     participants = [load_participant(p, marker_map, max_gap_s=max_gap_s) for p in subfolders]
-    return demonstration_set(folder, participants, marker_map)
+    return demonstration_set(folder, participants, marker_map, skipped=skipped)
 
 
 def demonstration_set(folder: str | os.PathLike, participants: list[Participant],
-                      marker_map: MarkerMap) -> DemonstrationSet:
+                      marker_map: MarkerMap, *, skipped=()) -> DemonstrationSet:
     """``load_demonstrations``'s last step: the participants (in folder order) checked for
-    duplicate numbers."""
+    duplicate numbers; ``skipped`` the (folder, why) pairs left out."""
     folder = Path(folder)
     numbers = [p.info.number for p in participants]
     if len(set(numbers)) != len(numbers):
         dup = sorted({n for n in numbers if numbers.count(n) > 1})
         raise DataError(f"{folder}: participant number(s) {dup} appear in more than one sidecar")
-    return DemonstrationSet(folder=folder, participants=participants, marker_map=marker_map)
+    return DemonstrationSet(folder=folder, participants=participants, marker_map=marker_map,
+                            skipped=list(skipped))
 
 
 @dataclasses.dataclass

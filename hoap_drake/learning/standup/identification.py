@@ -3,7 +3,10 @@
 ``identify_hoap3(folder)`` / ``identify_chain(t, q_abs, zmp)`` -> ``IdentificationResult``:
 DE over (l1, l2, l3, m1, m2, m3) minimising the ZMP error (eq. 2.55) subject to the torque
 limit (eq. 2.34), as a ``MathematicalProgram`` (``identification_program``; table 3.1,
-fig. 3.4).
+fig. 3.4). The result says whether the fit can be used (``problems``, ``accepted``): not when a
+length sits at its bound or two masses do (the box, not the data, set them), nor when the ZMP
+error is above ``MAX_ERROR_RATIO`` of the best constant's (the model explains little of the
+measured ZMP: random data fits to about 1.0).
 
 Derivations and findings: docs/chapter3.md#identification-of-hoap-3s-3-link-model
 """
@@ -24,16 +27,25 @@ from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
 
 __all__ = [
     "IDENTIFICATION_BOUNDS",
+    "PARAMETER_NAMES",
+    "MAX_ERROR_RATIO",
     "IdentificationResult",
     "identification_program",
     "identify_hoap3",
     "identify_chain",
+    "fit_problems",
     "zmp_fit",
 ]
 
 #: (lower, upper) for (l1, l2, l3) in m and (m1, m2, m3) in kg.
 IDENTIFICATION_BOUNDS = (np.array([0.05, 0.05, 0.05, 0.05, 0.05, 0.05]),
                          np.array([0.5, 0.5, 0.5, 8.8, 8.8, 8.8]))
+PARAMETER_NAMES = ("l1", "l2", "l3", "m1", "m2", "m3")
+#: Largest usable ZMP error as a fraction of the best constant ZMP's (the measured ZMP's mean
+#: absolute deviation about its median). The real recording: 7.3 / 28.0 mm = 0.26.
+MAX_ERROR_RATIO = 0.5
+#: A parameter within this fraction of its box's width from a bound is "at the bound".
+_AT_BOUND = 1e-3
 
 
 @dataclasses.dataclass
@@ -53,6 +65,41 @@ class IdentificationResult:
     de_generations: int
     de_evaluations: int
     wall_time_s: float
+    zmp_constant_mae_m: float = float("nan")
+    at_bounds: tuple[str, ...] = ()
+    problems: tuple[str, ...] = ()
+
+    @property
+    def accepted(self) -> bool:
+        """True when the fit has no ``problems`` (see the module docstring)."""
+        return not self.problems
+
+
+def fit_problems(x, bounds, zmp_mae_m: float, zmp_measured) -> tuple[tuple, float, tuple]:
+    """``(at_bounds names, constant MAE m, problems)`` of a DE answer ``x = (l, m)``."""
+    lo, hi = (np.asarray(b, dtype=float) for b in bounds)
+    x = np.asarray(x, dtype=float)
+    tol = _AT_BOUND * (hi - lo)
+    at = tuple(n for n, v, a, b, e in zip(PARAMETER_NAMES, x, lo, hi, tol)
+               if v - a <= e or b - v <= e)
+    z = np.asarray(zmp_measured, dtype=float)
+    constant = float(np.mean(np.abs(z - np.median(z))))
+    problems = []
+    lengths = [n for n in at if n.startswith("l")]
+    if lengths:
+        problems.append(f"length(s) {', '.join(lengths)} at the bound of "
+                        f"[{lo[0]:g}, {hi[0]:g}] m: the box, not the data, set them")
+    masses = [n for n in at if n.startswith("m")]
+    if len(masses) >= 2:
+        problems.append(f"masses {', '.join(masses)} at their bounds: the box set the mass "
+                        "ratios")
+    ratio = zmp_mae_m / constant if constant > 0 else float("inf")
+    if not ratio <= MAX_ERROR_RATIO:
+        problems.append(f"ZMP error {1000 * zmp_mae_m:.1f} mm is {ratio:.2f} of a constant "
+                        f"ZMP's {1000 * constant:.1f} mm (usable: <= {MAX_ERROR_RATIO:g}): the "
+                        "model does not explain the measured ZMP; are these a stand-up's "
+                        "angles and ZMP?")
+    return at, constant, tuple(problems)
 
 
 def zmp_fit(lengths, masses, q, qd, qdd, zmp_measured):
@@ -116,6 +163,8 @@ def identify_chain(t, q_abs, zmp_measured, *, seed: int = 0, population_size: in
     _, peak, _ = zmp_fit(lengths, raw, q, qd, qdd, zmp_measured)
     masses = raw * (torque_limit / float(peak.max()))
     mae, peak, zmp = zmp_fit(lengths, masses, q, qd, qdd, zmp_measured)
+    at_bounds, constant, problems = fit_problems(res.x, IDENTIFICATION_BOUNDS, float(mae[0]),
+                                                 zmp_measured)
     th = HOAP3_TRIPLE_PENDULUM
     th_mae, th_peak, th_zmp = zmp_fit(np.asarray(th.lengths), np.asarray(th.masses), q, qd, qdd,
                                       zmp_measured)
@@ -125,5 +174,6 @@ def identify_chain(t, q_abs, zmp_measured, *, seed: int = 0, population_size: in
         thesis_zmp_mae_m=float(th_mae[0]), thesis_peak_torque_nm=th_peak[0], t=np.asarray(t),
         zmp_measured=zmp_measured, zmp_model=zmp[0], zmp_thesis=th_zmp[0],
         de_generations=res.generations, de_evaluations=res.evaluations,
-        wall_time_s=time.perf_counter() - start,
+        wall_time_s=time.perf_counter() - start, zmp_constant_mae_m=constant,
+        at_bounds=at_bounds, problems=problems,
     )

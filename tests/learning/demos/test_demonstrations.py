@@ -187,3 +187,99 @@ def test_folder_errors(tmp_path):
     (tmp_path / "p" / "participant.json").write_text("{bad json")
     with pytest.raises(DataError, match="line 1: not valid JSON"):
         read_sidecar(tmp_path / "p" / "participant.json")
+
+
+# Issue 17, item 4: corrupt trials are dropped one by one (a warning naming the file and why,
+# listed in `rejected`), never learned from.
+
+def _without(folder, name, tmp_path):
+    """The participant folder without trial `name` (the sidecar's count adjusted): the
+    reference a dropped trial must give."""
+    ref = tmp_path / "reference" / folder.name
+    shutil.copytree(folder, ref)
+    (ref / name).unlink()
+    data = json.loads((ref / "participant.json").read_text())
+    data["trials"] -= 1
+    (ref / "participant.json").write_text(json.dumps(data))
+    return load_participant(ref)
+
+
+def _assert_dropped(folder, name, tmp_path, caplog, needle):
+    with caplog.at_level("WARNING", logger="hoap_drake"):
+        p = load_participant(folder)
+    (file, reason), = p.rejected
+    assert file.endswith(name) and needle in reason, reason
+    assert any(name in r.getMessage() and needle in r.getMessage() for r in caplog.records)
+    ref = _without(folder, name, tmp_path)
+    assert [t.path.name for t in p.trials] == [t.path.name for t in ref.trials]
+    np.testing.assert_array_equal(p.lengths, ref.lengths)
+    np.testing.assert_array_equal(p.torque_limits, ref.torque_limits)
+    return p
+
+
+def test_a_c3d_cut_short_is_rejected(demos_dir, tmp_path, caplog):
+    from hoap_drake.learning.demos.c3d import TrialRejected, declared_frames
+
+    folder = _copy_participant(demos_dir, tmp_path)
+    path = folder / "trial02.c3d"
+    frames = read_c3d_markers(path).frames
+    assert declared_frames(path)[0] == frames
+    data = path.read_bytes()
+    path.write_bytes(data[:len(data) // 2])
+    declared, held = declared_frames(path)
+    assert declared == frames and held < frames / 2 + 1
+    with pytest.raises(TrialRejected, match=f"declares {frames} frames but the file holds only "
+                                            f"{held}"):
+        read_c3d_markers(path)
+    _assert_dropped(folder, "trial02.c3d", tmp_path, caplog, "cut short")
+
+
+def test_a_c3d_with_only_its_header_is_not_readable(tmp_path):
+    path = tmp_path / "h.c3d"
+    path.write_bytes(b"\x02\x50" + bytes(100))
+    with pytest.raises(DataError, match="not a readable C3D file"):
+        read_c3d_markers(path)
+
+
+@pytest.mark.parametrize("unit, factor, needle", [
+    ("m", 1000.0, "POINT:UNITS 'm'"),   # millimetres labelled metres
+    ("mm", 0.1, "POINT:UNITS 'mm'"),    # ten times too small
+    ("cm", 0.01, "POINT:UNITS 'cm'"),   # metres labelled centimetres: 100 times too small
+])
+def test_a_trial_in_the_wrong_units_is_rejected(demos_dir, tmp_path, caplog, unit, factor,
+                                                needle):
+    folder = _copy_participant(demos_dir, tmp_path)
+    path = folder / "trial03.c3d"
+    m = read_c3d_markers(path)
+    write_c3d_markers(path, m.rate, {k: v * factor for k, v in m.positions.items()},
+                      subject=m.subject, unit=unit)
+    p = _assert_dropped(folder, "trial03.c3d", tmp_path, caplog, needle)
+    # Plausible torques: the limits stay those of a 68 kg body, not 1e11 N m.
+    assert p.torque_limits.max() < 1000.0
+
+
+def test_every_trial_in_the_wrong_units_blames_the_sidecar_or_the_units(demos_dir, tmp_path):
+    folder = _copy_participant(demos_dir, tmp_path)
+    for path in sorted(folder.glob("*.c3d")):
+        m = read_c3d_markers(path)
+        write_c3d_markers(path, m.rate, {k: v * 1000 for k, v in m.positions.items()},
+                          subject=m.subject, unit="m")
+    with pytest.raises(DataError, match=r"height_m = 1.79 m, but the markers.*POINT:UNITS"):
+        load_participant(folder)
+
+
+def test_a_participant_folder_without_its_sidecar_is_a_warning_and_listed(demos_dir, tmp_path,
+                                                                          caplog):
+    root = tmp_path / "set"
+    shutil.copytree(demos_dir, root)
+    (root / "participant02" / "participant.json").unlink()
+    (root / "plots").mkdir()  # a folder without trials is not a participant: no warning
+    with caplog.at_level("WARNING", logger="hoap_drake"):
+        demos = load_demonstrations(root)
+    assert [p.info.number for p in demos.participants] == [1]
+    (folder, reason), = demos.skipped
+    assert folder.endswith("participant02") and "no participant.json" in reason
+    assert demos.rejected[0] == (folder, reason)
+    messages = [r.getMessage() for r in caplog.records]
+    assert any("participant02" in m and "skipped" in m for m in messages)
+    assert not any("plots" in m for m in messages)
