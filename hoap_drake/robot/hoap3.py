@@ -17,7 +17,7 @@ from typing import Mapping
 
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
+from pydrake.multibody.parsing import PackageMap, Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
@@ -38,6 +38,24 @@ TRUNK_BODY = "BODY_LINK"
 NJ = len(JOINT_NAMES)
 NQ = 7 + NJ
 NV = 6 + NJ
+
+
+def resolve_package_file(url: str, where: str) -> Path:
+    """The file of ``package://hoap_drake/...`` (through Drake's package map, with the
+    project's package registered) or of a plain path; ModelError naming `where` when it does
+    not exist."""
+    if url.startswith("package://"):
+        package_map = PackageMap()
+        package_map.Add(PACKAGE_NAME, str(MODELS_DIR))
+        try:
+            path = Path(package_map.ResolveUrl(url))
+        except RuntimeError as e:
+            raise ModelError(f"{where}: cannot resolve {url}: {' '.join(str(e).split())}") from e
+    else:
+        path = Path(url).expanduser()
+    if not path.is_file():
+        raise ModelError(f"{where}: {url} is not a file")
+    return path
 
 
 def RegisterHoap3Package(parser: Parser) -> None:

@@ -25,7 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError, require_number
 from hoap_drake.learning.standup.identification import IdentificationResult
 from hoap_drake.learning.standup.rewards import reward_profile
-from hoap_drake.robot.hoap3 import TRUNK_BODY, posture, sagittal_posture
+from hoap_drake.robot.hoap3 import TRUNK_BODY, posture, resolve_package_file, sagittal_posture
 from hoap_drake.robot.recording import load_hoap3_standup, shared_standup_dir, smooth_derivatives
 from hoap_drake.robot.reduced import (
     HOAP3_TRIPLE_PENDULUM,
@@ -60,6 +60,12 @@ class StandUpTask:
         ``simulated`` (identified on this simulated HOAP-3, `identify_simulated_hoap3`) or
         ``robust`` (the identified model's reward, with the ZMP, torque and joint constraints
         holding on it and on table 3.1's model at once).
+      identified_model: with ``simulated`` / ``robust``, a file of the simulated HOAP-3's
+        identified 3-link model (`IdentifiedModel`; the shipped
+        ``package://hoap_drake/standup_identified.yaml`` is written by
+        ``scripts/identify_simulated_hoap3.py`` from the real recording) used instead of
+        replaying the recording, so the run does not need it; empty: identify in the prepare
+        step (needs the recording).
       zmp_margin: metres the learning's ZMP constraint keeps inside both edges of the sole.
       start_hold: seconds seated before the motion starts.
       end_hold: seconds standing after it ends.
@@ -70,10 +76,46 @@ class StandUpTask:
     recording_dir: str = ""
     learned_dir: str = ""
     learning_model: str = "table_3_1"
+    identified_model: str = ""
     zmp_margin: float = 0.0
     start_hold: float = 1.0
     end_hold: float = 3.0
     cutoff_hz: float = 5.0
+
+
+@dataclasses.dataclass
+class IdentifiedModel:
+    """The simulated HOAP-3's identified 3-link model, as shipped (SI units).
+
+    Attributes:
+      lengths, masses: `TriplePendulumParams` (m, kg).
+      zmp_mae_m: the fit's ZMP error on the replay; table_3_1_zmp_mae_m: table 3.1's on it.
+      source: how it was made (the scenario replayed, the recording's file hashes).
+    """
+
+    lengths: list[float] = dataclasses.field(default_factory=list)
+    masses: list[float] = dataclasses.field(default_factory=list)
+    zmp_mae_m: float = math.nan
+    table_3_1_zmp_mae_m: float = math.nan
+    source: str = ""
+
+
+def load_identified_model(path: str, where: str) -> IdentifiedModel:
+    """The `IdentifiedModel` file at `path` (``package://hoap_drake/...`` or a path);
+    ConfigError naming `where` and the file when it is missing or malformed."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        file = resolve_package_file(path, where)
+    except HoapDrakeError as e:
+        raise ConfigError(str(e)) from e
+    try:
+        model = yaml_load_typed(schema=IdentifiedModel, filename=str(file))
+        TriplePendulumParams(tuple(model.lengths), tuple(model.masses))
+    except (RuntimeError, ValueError, TypeError, HoapDrakeError) as e:
+        raise ConfigError(f"{where}: {file} is not an identified 3-link model: "
+                          f"{' '.join(str(e).split())}") from e
+    return model
 
 
 @dataclasses.dataclass
@@ -112,6 +154,11 @@ def validate(scenario, where: str) -> None:
     if u.learning_model not in LEARNING_MODELS:
         raise ConfigError(f"{where}.learning_model {u.learning_model!r} must be one of "
                           f"{', '.join(LEARNING_MODELS)}")
+    if u.identified_model:
+        if u.learning_model not in ("simulated", "robust"):
+            raise ConfigError(f"{where}.identified_model is only used with learning_model "
+                              f"simulated or robust, not {u.learning_model!r}; remove it")
+        load_identified_model(u.identified_model, f"{where}.identified_model")
     require_number(u.zmp_margin, f"{where}.zmp_margin", 0.0, 0.054, hi_open=True, unit="m",
                    why="half of HOAP-3's 108 mm sole")
     require_number(u.start_hold, f"{where}.start_hold", 0.0, 60.0, unit="s")
@@ -133,7 +180,8 @@ def describe(scenario) -> str:
 def needs(scenario) -> str | None:
     """The real stand-up recording, which the replay and the identification read."""
     u = scenario.task
-    if u.trajectory == "recording" or u.learning_model in ("simulated", "robust"):
+    if u.trajectory == "recording" or (u.learning_model in ("simulated", "robust")
+                                       and not u.identified_model):
         folder = u.recording_dir or shared_standup_dir()
         try:
             load_hoap3_standup(folder)
@@ -163,9 +211,15 @@ def prepare(scenario, context) -> StandUpPrepared:
         q, qd, qdd = smooth_derivatives(rec.t, rec.q, cutoff_hz=cfg.cutoff_hz)
         return StandUpPrepared(rec.t - rec.t[0], q, qd, qdd, rec.zmp_measured,
                                HOAP3_TRIPLE_PENDULUM, None)
-    identification = (identify_simulated_hoap3(scenario, context)
-                      if cfg.learning_model in ("simulated", "robust") else None)
-    params = HOAP3_TRIPLE_PENDULUM if identification is None else identification.params
+    identification = None
+    params = HOAP3_TRIPLE_PENDULUM
+    if cfg.learning_model in ("simulated", "robust"):
+        if cfg.identified_model:
+            m = load_identified_model(cfg.identified_model, "task.identified_model")
+            params = TriplePendulumParams(tuple(m.lengths), tuple(m.masses))
+        else:
+            identification = identify_simulated_hoap3(scenario, context)
+            params = identification.params
     constraint_params = (HOAP3_TRIPLE_PENDULUM,) if cfg.learning_model == "robust" else ()
     seed = derive_seeds(scenario.random_seed).standup_learning
     inputs = {"learned_dir": hash_files(cfg.learned_dir or None), "seed": seed,
