@@ -9,9 +9,9 @@
       <inertia ixx="0.000587275" iyy="0.00025715" izz="0.000670675" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="WAIST_LINK_visual0">
-      <origin xyz="-0.035 0 -0.035" rpy="0 0 0"/>
-      <geometry><box size="0.07 0.12 0.05"/></geometry>
-      <material><color rgba="0.65 0.65 0.68 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/WAIST_LINK.obj"/></geometry>
+      <material><color rgba="0.86 0.86 0.88 1"/></material>
     </visual>
     <collision name="WAIST_LINK_SEAT_collision">
       <origin xyz="-0.035 0 -0.055" rpy="0 0 0"/>
@@ -32,14 +32,9 @@
       <inertia ixx="0.0122" iyy="0.0176" izz="0.0157" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="BODY_LINK_visual0">
-      <origin xyz="-0.045 0 0.075" rpy="0 0 0"/>
-      <geometry><box size="0.1 0.17 0.15"/></geometry>
-      <material><color rgba="0.65 0.65 0.68 1"/></material>
-    </visual>
-    <visual name="BODY_LINK_visual1">
-      <origin xyz="0.008 0 0.08" rpy="0 0 0"/>
-      <geometry><box size="0.006 0.1 0.08"/></geometry>
-      <material><color rgba="0.95 0.8 0.1 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/BODY_LINK.obj"/></geometry>
+      <material><color rgba="0.86 0.86 0.88 1"/></material>
     </visual>
   </link>
   <link name="HEAD_LINK1">
@@ -49,9 +44,9 @@
       <inertia ixx="7.69167e-06" iyy="7.69167e-06" izz="1.065e-05" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="HEAD_LINK1_visual0">
-      <origin xyz="0 0 0.01" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.015" length="0.02"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/HEAD_LINK1.obj"/></geometry>
+      <material><color rgba="0.86 0.86 0.88 1"/></material>
     </visual>
   </link>
   <link name="HEAD_LINK2">
@@ -60,11 +55,6 @@
       <mass value="0.402"/>
       <inertia ixx="0.00048575" iyy="0.000456438" izz="0.000513388" ixy="0" ixz="0" iyz="0"/>
     </inertial>
-    <visual name="HEAD_LINK2_visual0">
-      <origin xyz="0 0 0.045" rpy="0 0 0"/>
-      <geometry><box size="0.085 0.09 0.08"/></geometry>
-      <material><color rgba="0.65 0.65 0.68 1"/></material>
-    </visual>
   </link>
   <link name="HEAD_LINK3">
     <inertial>
@@ -73,14 +63,9 @@
       <inertia ixx="3.33333e-06" iyy="4.16667e-07" izz="3.08333e-06" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="HEAD_LINK3_visual0">
-      <origin xyz="0.043 0.022 0.055" rpy="0 0 0"/>
-      <geometry><sphere radius="0.009"/></geometry>
-      <material><color rgba="0.95 0.8 0.1 1"/></material>
-    </visual>
-    <visual name="HEAD_LINK3_visual1">
-      <origin xyz="0.043 -0.022 0.055" rpy="0 0 0"/>
-      <geometry><sphere radius="0.009"/></geometry>
-      <material><color rgba="0.95 0.8 0.1 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/HEAD_LINK3.obj"/></geometry>
+      <material><color rgba="0.86 0.86 0.88 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK1">
@@ -90,9 +75,9 @@
       <inertia ixx="6.35917e-06" iyy="6.35917e-06" izz="8.805e-06" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RLEG_LINK1_visual0">
-      <origin xyz="0 0 0.012" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.02"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK1.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK2">
@@ -103,8 +88,8 @@
     </inertial>
     <visual name="RLEG_LINK2_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.04 0.04"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK2.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK3">
@@ -114,9 +99,9 @@
       <inertia ixx="0.000333" iyy="0.000715" izz="0.000669" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RLEG_LINK3_visual0">
-      <origin xyz="0 0 -0.0525" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.045 0.105"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK3.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK4">
@@ -126,9 +111,9 @@
       <inertia ixx="0.000214" iyy="0.000335" izz="0.000273" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RLEG_LINK4_visual0">
-      <origin xyz="0 0 -0.0525" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.105"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK4.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK5">
@@ -139,8 +124,8 @@
     </inertial>
     <visual name="RLEG_LINK5_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.035"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK5.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RLEG_LINK6">
@@ -150,19 +135,9 @@
       <inertia ixx="0.000219" iyy="0.000178" izz="8.2e-05" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RLEG_LINK6_visual0">
-      <origin xyz="0.005 0 -0.02" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.045 0.03"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
-    </visual>
-    <visual name="RLEG_LINK6_visual1">
-      <origin xyz="-0.0022 -0.005 -0.037" rpy="0 0 0"/>
-      <geometry><box size="0.0756 0.073 0.006"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
-    </visual>
-    <visual name="RLEG_LINK6_visual2">
-      <origin xyz="0.0518 -0.005 -0.037" rpy="0 0 0"/>
-      <geometry><box size="0.0324 0.073 0.006"/></geometry>
-      <material><color rgba="0.95 0.8 0.1 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RLEG_LINK6.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
     <collision name="RLEG_SOLE_collision">
       <origin xyz="0.014 -0.005 -0.035" rpy="0 0 0"/>
@@ -185,9 +160,9 @@
       <inertia ixx="6.35917e-06" iyy="6.35917e-06" izz="8.805e-06" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LLEG_LINK1_visual0">
-      <origin xyz="0 0 0.012" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.018" length="0.02"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK1.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LLEG_LINK2">
@@ -198,8 +173,8 @@
     </inertial>
     <visual name="LLEG_LINK2_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.04 0.04"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK2.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LLEG_LINK3">
@@ -209,9 +184,9 @@
       <inertia ixx="0.000333" iyy="0.000715" izz="0.000669" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LLEG_LINK3_visual0">
-      <origin xyz="0 0 -0.0525" rpy="0 0 0"/>
-      <geometry><box size="0.05 0.045 0.105"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK3.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LLEG_LINK4">
@@ -221,9 +196,9 @@
       <inertia ixx="0.000214" iyy="0.000335" izz="0.000273" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LLEG_LINK4_visual0">
-      <origin xyz="0 0 -0.0525" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.105"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK4.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LLEG_LINK5">
@@ -234,8 +209,8 @@
     </inertial>
     <visual name="LLEG_LINK5_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.035"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK5.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LLEG_LINK6">
@@ -245,19 +220,9 @@
       <inertia ixx="0.000219" iyy="0.000178" izz="8.2e-05" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LLEG_LINK6_visual0">
-      <origin xyz="0.005 0 -0.02" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.045 0.03"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
-    </visual>
-    <visual name="LLEG_LINK6_visual1">
-      <origin xyz="-0.0022 0.005 -0.037" rpy="0 0 0"/>
-      <geometry><box size="0.0756 0.073 0.006"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
-    </visual>
-    <visual name="LLEG_LINK6_visual2">
-      <origin xyz="0.0518 0.005 -0.037" rpy="0 0 0"/>
-      <geometry><box size="0.0324 0.073 0.006"/></geometry>
-      <material><color rgba="0.95 0.8 0.1 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LLEG_LINK6.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
     <collision name="LLEG_SOLE_collision">
       <origin xyz="0.014 0.005 -0.035" rpy="0 0 0"/>
@@ -281,8 +246,8 @@
     </inertial>
     <visual name="RARM_LINK1_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.04 0.04 0.04"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/RARM_LINK1.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RARM_LINK2">
@@ -292,9 +257,9 @@
       <inertia ixx="6.24e-05" iyy="7.06875e-05" izz="7.06875e-05" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RARM_LINK2_visual0">
-      <origin xyz="0.01 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.04"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RARM_LINK2.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RARM_LINK3">
@@ -304,9 +269,9 @@
       <inertia ixx="4.2444e-05" iyy="0.000222978" izz="0.000222978" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RARM_LINK3_visual0">
-      <origin xyz="0.0555 0 0" rpy="0 1.5708 0"/>
-      <geometry><cylinder radius="0.018" length="0.111"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RARM_LINK3.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RARM_LINK4">
@@ -316,9 +281,9 @@
       <inertia ixx="3.34507e-05" iyy="0.000494328" izz="0.000494328" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="RARM_LINK4_visual0">
-      <origin xyz="0.0855 0 0" rpy="0 1.5708 0"/>
-      <geometry><cylinder radius="0.016" length="0.171"/></geometry>
-      <material><color rgba="0.8 0.2 0.2 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/RARM_LINK4.obj"/></geometry>
+      <material><color rgba="0.9 0.62 0.62 1"/></material>
     </visual>
   </link>
   <link name="RARM_LINK6">
@@ -353,8 +318,8 @@
     </inertial>
     <visual name="LARM_LINK1_visual0">
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.04 0.04 0.04"/></geometry>
-      <material><color rgba="0.25 0.25 0.28 1"/></material>
+      <geometry><mesh filename="package://hoap_drake/meshes/LARM_LINK1.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LARM_LINK2">
@@ -364,9 +329,9 @@
       <inertia ixx="6.24e-05" iyy="7.06875e-05" izz="7.06875e-05" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LARM_LINK2_visual0">
-      <origin xyz="0.01 0 0" rpy="0 0 0"/>
-      <geometry><box size="0.045 0.04 0.04"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LARM_LINK2.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LARM_LINK3">
@@ -376,9 +341,9 @@
       <inertia ixx="4.2444e-05" iyy="0.000222978" izz="0.000222978" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LARM_LINK3_visual0">
-      <origin xyz="0.0555 0 0" rpy="0 1.5708 0"/>
-      <geometry><cylinder radius="0.018" length="0.111"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LARM_LINK3.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LARM_LINK4">
@@ -388,9 +353,9 @@
       <inertia ixx="3.34507e-05" iyy="0.000494328" izz="0.000494328" ixy="0" ixz="0" iyz="0"/>
     </inertial>
     <visual name="LARM_LINK4_visual0">
-      <origin xyz="0.0855 0 0" rpy="0 1.5708 0"/>
-      <geometry><cylinder radius="0.016" length="0.171"/></geometry>
-      <material><color rgba="0.2 0.35 0.85 1"/></material>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="package://hoap_drake/meshes/LARM_LINK4.obj"/></geometry>
+      <material><color rgba="0.62 0.7 0.92 1"/></material>
     </visual>
   </link>
   <link name="LARM_LINK6">

@@ -6,7 +6,7 @@ extensions (in-plant PD gains, hydroelastic properties): ``hoap3.urdf`` (hydroel
 sole) and ``hoap3_point_feet.urdf`` (a sphere per sole corner). `hoap-drake model` rewrites the
 files; a test checks the committed files equal what this module writes.
 
-Geometry, masses, feet and colours: docs/chapter2.md#urdf-model
+Geometry, masses, feet and colours: docs/chapter2.md#urdf-model; the visual meshes: docs/meshes.md
 """
 
 from __future__ import annotations
@@ -17,6 +17,15 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 from hoap_drake.robot.joints import JOINTS, JointSpec
+
+#: The links whose visual geometry is HOAP-3's real shape, `models/meshes/LINK.obj` in the
+#: link's frame (written by scripts/convert_hoap3_meshes.py from the hoap3_description package;
+#: docs/meshes.md). The other links keep primitive visuals (the arms' wrist and finger links,
+#: beyond the package's hand), except HEAD_LINK2, whose head is HEAD_LINK3's mesh.
+MESH_LINKS = ("WAIST_LINK", "BODY_LINK", "HEAD_LINK1", "HEAD_LINK3",
+              *(f"{s}ARM_LINK{k}" for s in "RL" for k in range(1, 5)),
+              *(f"{s}LEG_LINK{k}" for s in "RL" for k in range(1, 7)))
+_COVERED_BY_MESHES = ("HEAD_LINK2",)
 
 SOLE_LENGTH = 0.108
 SOLE_WIDTH = 0.073
@@ -52,12 +61,15 @@ _BLUE = (0.20, 0.35, 0.85, 1.0)
 _GREY = (0.65, 0.65, 0.68, 1.0)
 _DARK = (0.25, 0.25, 0.28, 1.0)
 _YELLOW = (0.95, 0.80, 0.10, 1.0)
+#: The meshes' colours: the trunk and head light grey, the right limbs tinted red, the left blue.
+_MESH_RGBA = {"C": (0.86, 0.86, 0.88, 1.0), "R": (0.90, 0.62, 0.62, 1.0),
+              "L": (0.62, 0.70, 0.92, 1.0)}
 
 
 @dataclasses.dataclass
 class _Visual:
-    shape: str  # "box" | "cylinder" | "sphere"
-    size: tuple  # box: (x, y, z); cylinder: (radius, length); sphere: (radius,)
+    shape: str  # "box" | "cylinder" | "sphere" | "mesh"
+    size: tuple  # box: (x, y, z); cylinder: (radius, length); sphere: (radius,); mesh: (url,)
     xyz: tuple = (0.0, 0.0, 0.0)
     rpy: tuple = (0.0, 0.0, 0.0)
     rgba: tuple = _GREY
@@ -280,6 +292,8 @@ def _geometry_xml(v: _Visual) -> str:
         return f'<box size="{_fmt(v.size)}"/>'
     if v.shape == "cylinder":
         return f'<cylinder radius="{v.size[0]:.6g}" length="{v.size[1]:.6g}"/>'
+    if v.shape == "mesh":
+        return f'<mesh filename="{v.size[0]}"/>'
     return f'<sphere radius="{v.size[0]:.6g}"/>'
 
 
@@ -331,8 +345,24 @@ def _joint_xml(j: _Joint) -> str:
     )
 
 
-def hoap3_urdf_text(contact: str = "hydroelastic") -> str:
-    """Returns the HOAP-3 URDF with the given foot contact (``hydroelastic`` or ``points``)."""
+def _with_meshes(link: _Link) -> _Link:
+    """`link` with its visuals replaced by its mesh (`MESH_LINKS`), or none (covered by another
+    link's mesh), or as it is."""
+    if link.name in MESH_LINKS:
+        side = link.name[0] if link.name[0] in "RL" and link.name[1:4] in ("LEG", "ARM") else "C"
+        mesh = _Visual("mesh", (f"package://hoap_drake/meshes/{link.name}.obj",),
+                       rgba=_MESH_RGBA[side])
+        return dataclasses.replace(link, visuals=[mesh])
+    if link.name in _COVERED_BY_MESHES:
+        return dataclasses.replace(link, visuals=[])
+    return link
+
+
+def hoap3_urdf_text(contact: str = "hydroelastic", meshes: bool = True) -> str:
+    """Returns the HOAP-3 URDF with the given foot contact (``hydroelastic`` or ``points``);
+    its visuals the real meshes (`MESH_LINKS`), or boxes, cylinders and spheres
+    (``meshes=False``). Only the visuals differ: masses, inertias, joints and collision
+    geometry are the same."""
     links, joints = _centre_links(contact)
     for side in ("R", "L"):
         ll, jj = _leg_links(side, contact)
@@ -342,6 +372,8 @@ def hoap3_urdf_text(contact: str = "hydroelastic") -> str:
         ll, jj = _arm_links(side)
         links += ll
         joints += jj
+    if meshes:
+        links = [_with_meshes(link) for link in links]
     header = (
         '<?xml version="1.0"?>\n'
         "<!-- Fujitsu HOAP-3, authored by hoap_drake from the manual's numbers.\n"
