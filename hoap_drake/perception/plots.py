@@ -29,15 +29,23 @@ def perception_plots(plots_dir: Path, result, truth, plan, s, clean, noisy, resu
     return out
 
 
-def _segmentation(path, result, noisy):
-    fig = plt.figure(figsize=(12, 4.8))
-    ax = fig.add_subplot(1, 2, 1)
-    shown = np.where(np.isfinite(noisy) & (noisy > 0), noisy, np.nan)
-    im = ax.imshow(shown, cmap="viridis")
-    fig.colorbar(im, ax=ax, label="depth (m), noisy")
-    ax.set_title("depth image (640 x 480, noise on)")
-    ax.axis("off")
-    ax3 = fig.add_subplot(1, 2, 2, projection="3d")
+def segmentation_plot(path, result, noisy=None, title: str = ""):
+    """Fig. 6.7: the labelled voxel cloud, beside the depth image when one is given (a cloud
+    read from a file has none)."""
+    return _segmentation(path, result, noisy, title)
+
+
+def _segmentation(path, result, noisy, title=""):
+    panels = 1 if noisy is None else 2
+    fig = plt.figure(figsize=(6.5 * panels - 1, 4.8))
+    if noisy is not None:
+        ax = fig.add_subplot(1, 2, 1)
+        shown = np.where(np.isfinite(noisy) & (noisy > 0), noisy, np.nan)
+        im = ax.imshow(shown, cmap="viridis")
+        fig.colorbar(im, ax=ax, label="depth (m), noisy")
+        ax.set_title(f"depth image ({noisy.shape[1]} x {noisy.shape[0]}, noise on)")
+        ax.axis("off")
+    ax3 = fig.add_subplot(1, panels, panels, projection="3d")
     V, L = result.points, result.labels
     floor = V[L == FLOOR][::3]
     ax3.scatter(floor[:, 0], floor[:, 1], floor[:, 2], s=0.5, c="tab:green", label="floor")
@@ -56,6 +64,7 @@ def _segmentation(path, result, noisy):
     ax3.legend(loc="upper left", fontsize=7, markerscale=4)
     ax3.set_title(f"voxel cloud: {np.count_nonzero(L == FLOOR)} floor, "
                   f"{np.count_nonzero(L == OBSTACLE)} obstacle points")
+    fig.suptitle(title or "Segmentation: floor plane and obstacle clusters (thesis fig. 6.7)")
     path = save_figure_atomic(fig, path)
     plt.close(fig)
     return path
