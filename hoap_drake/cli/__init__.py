@@ -85,7 +85,8 @@ def _sigterm_raises():
 
 def _interrupted(args, status: int) -> int:
     where = f"while running `{args.command}`"
-    staged = args.command == "run"
+    # `run` and the subcommands that set `staged` write through io.staged_dir.
+    staged = args.command == "run" or getattr(args, "staged", False)
     runner = sys.modules.get("hoap_drake.scenarios.runner")
     if staged and runner is not None:
         where = runner.PROGRESS.where()

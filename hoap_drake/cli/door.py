@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hoap_drake.errors import ConfigError
-from hoap_drake.io import check_output_dir, write_json_atomic
+from hoap_drake.io import check_output_dir, staged_dir, write_json_atomic
 from hoap_drake.learning.door.plan import BEHAVIOURS
 
 __all__ = ["add_subcommands"]
@@ -46,7 +46,15 @@ def _cmd_demos(args) -> int:
 
     out = _out_dir(args)
     t0 = time.perf_counter()
-    paths = generate_door_demonstrations(out, seed=int(args.seed))
+    # Into a fresh folder moved into place whole at the end: an interrupted command leaves no
+    # half set that a later `door learn` would read as complete.
+    with staged_dir(out, "--out") as tmp:
+        paths = generate_door_demonstrations(tmp, seed=int(args.seed))
+        write_json_atomic(tmp / "summary.json", {
+            "command": "door demos", "synthetic": True, "seed": int(args.seed),
+            "folder": str(out), "trials": len(paths),
+            "files": [p.name for p in paths],
+            "wall_time_s": time.perf_counter() - t0})
     print(f"door demos: {len(paths)} synthetic trials in {out}/ "
           f"({time.perf_counter() - t0:.1f} s)")
     return 0
@@ -139,7 +147,7 @@ def add_subcommands(subparsers) -> None:
     demos = actions.add_parser("demos", help="write the synthetic door demonstrations")
     demos.add_argument("--out", required=True, help="output folder")
     demos.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    demos.set_defaults(func=_cmd_demos)
+    demos.set_defaults(func=_cmd_demos, staged=True)
 
     learn = actions.add_parser("learn", help="GMR, selector, rewards, imitation, innovation")
     learn.add_argument("demos_dir", nargs="?", default=None,

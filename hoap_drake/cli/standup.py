@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hoap_drake.errors import ConfigError, DataError
-from hoap_drake.io import check_output_dir, write_json_atomic, write_npz_atomic
+from hoap_drake.io import check_output_dir, staged_dir, write_json_atomic, write_npz_atomic
 
 __all__ = ["add_subcommands"]
 
@@ -54,12 +54,21 @@ def _cmd_demos(args) -> int:
 
     out = _out_dir(args)
     t0 = time.perf_counter()
-    summary = write_synthetic_demonstrations(out, SyntheticConfig(seed=int(args.seed)))
-    first = out / summary["participants"][0]["folder"]
-    participant = load_participant(first)
-    trial = participant.trials[0]
-    markers = read_c3d_markers(trial.path)
-    write_demos_figure(int(args.seed), markers.positions, trial.t, trial.q, out / "plots")
+    # The set is written into a fresh folder moved into place whole at the end: an interrupted
+    # command leaves no half set (and an earlier set as it was).
+    with staged_dir(out, "--out") as tmp:
+        summary = write_synthetic_demonstrations(tmp, SyntheticConfig(seed=int(args.seed)))
+        participant = load_participant(tmp / summary["participants"][0]["folder"])
+        trial = participant.trials[0]
+        markers = read_c3d_markers(trial.path)
+        write_demos_figure(int(args.seed), markers.positions, trial.t, trial.q, tmp / "plots")
+        n_trials = _standup_demos_summary(tmp, out, summary, args, t0)
+    print(f"standup demos: {len(summary['participants'])} participants x "
+          f"{n_trials // len(summary['participants'])} trials (synthetic) in {out}/")
+    return 0
+
+
+def _standup_demos_summary(tmp, out, summary, args, t0) -> int:
     n_trials = sum(len(p["trials"]) for p in summary["participants"])
     result = {
         "command": "standup demos",
@@ -74,10 +83,8 @@ def _cmd_demos(args) -> int:
                                if t["occluded"]),
         "wall_time_s": time.perf_counter() - t0,
     }
-    write_json_atomic(out / "summary.json", result)
-    print(f"standup demos: {result['participants']} participants x "
-          f"{n_trials // result['participants']} trials (synthetic) in {out}/")
-    return 0
+    write_json_atomic(tmp / "summary.json", result)
+    return n_trials
 
 
 def _solution_summary(robot, sol) -> dict:
@@ -267,7 +274,7 @@ def add_subcommands(subparsers) -> None:
     demos = actions.add_parser("demos", help="write the synthetic C3D demonstration set")
     demos.add_argument("--out", required=True, help="output folder")
     demos.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    demos.set_defaults(func=_cmd_demos)
+    demos.set_defaults(func=_cmd_demos, staged=True)
 
     learn = actions.add_parser("learn", help="RTPM, imitation, innovation, hypothesis test, figures")
     learn.add_argument("demos_dir", nargs="?", default=None,

@@ -349,3 +349,64 @@ def test_identify_refuses_random_data_and_marks_its_outputs(tmp_path, capsys):
                     "accepted: false")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["accepted"] is False and summary["problems"]
+
+
+# Issue 17, item 2: an interrupted `standup demos` / `door demos` leaves no half set.
+
+def _interrupt_after(monkeypatch, module, name, calls):
+    """`module.name` raises KeyboardInterrupt at its `calls`-th call (in the middle of the
+    set), as Ctrl-C would."""
+    original = getattr(module, name)
+    count = {"n": 0}
+
+    def wrapped(*args, **kwargs):
+        count["n"] += 1
+        if count["n"] == calls:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapped)
+    return count
+
+
+@pytest.mark.parametrize("command", ["standup demos", "door demos"])
+def test_an_interrupted_demos_command_leaves_no_half_set(tmp_path, capsys, monkeypatch, command):
+    import hoap_drake.learning.demos.synthetic_door as synthetic_door
+    import hoap_drake.learning.demos.synthetic_standup as synthetic_standup
+
+    if command == "standup demos":
+        count = _interrupt_after(monkeypatch, synthetic_standup, "write_c3d_markers", 30)
+    else:
+        count = _interrupt_after(monkeypatch, synthetic_door, "write_skeleton_trial", 30)
+    new = tmp_path / "new"
+    assert cli.main(COMMANDS[command] + [str(new)]) == 130
+    assert count["n"] == 30  # interrupted in the middle: 29 trials had been written
+    assert capsys.readouterr().err.strip().endswith("nothing written")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no folder, no staging left
+    # Over an earlier set: left as it was.
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "summary.json").write_text('{"command": "%s"}' % command)
+    (earlier / "P01_T01.csv").write_text("an earlier set")
+    count["n"] = 0
+    assert cli.main(COMMANDS[command] + [str(earlier)]) == 130
+    assert sorted(p.name for p in earlier.iterdir()) == ["P01_T01.csv", "summary.json"]
+    assert (earlier / "P01_T01.csv").read_text() == "an earlier set"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["earlier"]
+
+
+def test_door_demos_writes_a_whole_set_that_learn_reads(tmp_path, capsys):
+    from hoap_drake.learning.demos.skeleton import read_skeleton_trial
+
+    out = tmp_path / "door"
+    assert cli.main(["door", "demos", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    csvs = sorted(p.name for p in out.glob("*.csv"))
+    assert summary["trials"] == len(csvs) == 90 and summary["files"] == csvs
+    assert read_skeleton_trial(out / csvs[-1]).participant == 9
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["door"]
+    # Again into the same folder: replaced as a whole.
+    (out / "P99_T99.csv").write_text("stale")
+    assert cli.main(["door", "demos", "--out", str(out), "--seed", "1"]) == 0
+    assert not (out / "P99_T99.csv").exists()
+    assert json.loads((out / "summary.json").read_text())["seed"] == 1
