@@ -22,6 +22,8 @@ SEED_NAMES = (
     "rrt",                     # RRT-Connect's samples
     "drake",                   # Drake's RandomGenerator for the diagram's random sources
     "fractional_tuning",       # the DE tuning of ch. 5 (spawns one seed per region)
+    "imu_noise",               # the walking sensors' bias and noise (robot/sensors.py)
+    "dance_tracking",          # the dance tracker's noise and dropouts (mimic/tracker.py)
 )
 
 
@@ -38,6 +40,8 @@ class Seeds:
     rrt: int
     drake: int
     fractional_tuning: int
+    imu_noise: int
+    dance_tracking: int
 
     def as_dict(self) -> dict[str, int]:
         return dataclasses.asdict(self)

@@ -28,7 +28,9 @@ from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interf
 from hoap_drake.scenarios.walk_metrics import walk_failure, walk_metrics, walk_plots
 from hoap_drake.walking.footstep_plans import plan_along_path, straight_plan
 from hoap_drake.walking.footsteps import FootstepPlan, GaitConfig
+from hoap_drake.seeds import derive_seeds
 from hoap_drake.walking.planner import PlannerConfig
+from hoap_drake.walking.stabiliser import StabiliserConfig
 from hoap_drake.walking.stack import AddWalkingStack, WalkingStack
 
 NAME = "walk"
@@ -48,6 +50,8 @@ class WalkTask:
       first_swing: the foot that steps first on a straight walk, ``R`` or ``L``.
       planner: the COM planner (`hoap_drake.walking.planner.PlannerConfig`).
       feedforward: feed the inverse-dynamics torques to the actuators (else PD alone).
+      stabiliser: the sensors, the state estimator and the DCM stabiliser
+        (`hoap_drake.walking.stabiliser.StabiliserConfig`; off by default: docs/balance.md).
     """
 
     gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
@@ -56,6 +60,7 @@ class WalkTask:
     first_swing: str = "R"
     planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
     feedforward: bool = True
+    stabiliser: StabiliserConfig = dataclasses.field(default_factory=StabiliserConfig)
 
 
 @dataclasses.dataclass
@@ -75,6 +80,7 @@ def validate(scenario, where: str) -> None:
     except HoapDrakeError as e:
         raise ConfigError(f"{where}.gait: {e}") from e
     w.planner.validate(f"{where}.planner")
+    w.stabiliser.validate(f"{where}.stabiliser")
     if w.first_swing not in ("R", "L"):
         raise ConfigError(f"{where}.first_swing must be 'R' or 'L', got {w.first_swing!r}")
     if not w.path:
@@ -115,10 +121,12 @@ def walk_plan(scenario) -> FootstepPlan:
 def build(station: Station, scenario, prepared) -> WalkHandles:
     """The walking stack on the plant. Logs ``desired_state``, ``feedforward_torque``,
     ``positions_desired`` (the controller's), ``com_state``, ``zmp_reference``, ``zmp_planned``
-    (the planner's, describing the next sample; see `ZmpPreviewPlanner`)."""
+    (the planner's, describing the next sample; see `ZmpPreviewPlanner`); with the sensors,
+    the estimator's ``com_estimate``, ``com_velocity_estimate``, ``zmp_measured``; with the
+    stabiliser, its ``zmp_desired``, ``dcm_error``, ``com_offset``."""
     w = scenario.task
     builder, plant, model = station.builder, station.plant, station.model
-    stack = AddWalkingStack(builder, plant, model, walk_plan(scenario), w.planner)
+    stack = add_walking_stack(station, scenario, walk_plan(scenario), w.planner, w.stabiliser)
     controller, planner = stack.controller, stack.planner
     builder.Connect(controller.GetOutputPort("desired_state"),
                     plant.get_desired_state_input_port(model))
@@ -136,9 +144,34 @@ def build(station: Station, scenario, prepared) -> WalkHandles:
         "com_state": planner.GetOutputPort("com_state"),
         "zmp_reference": planner.GetOutputPort("zmp_reference"),
         "zmp_planned": planner.GetOutputPort("zmp_planned"),
+        **feedback_log_ports(stack),
     }
     return WalkHandles(initial_joint_angles(station, stack.initial_positions), ports,
                        initial_positions=stack.initial_positions, stack=stack)
+
+
+def add_walking_stack(station: Station, scenario, plan: FootstepPlan, planner: PlannerConfig,
+                      stabiliser: StabiliserConfig, **kwargs) -> WalkingStack:
+    """`AddWalkingStack` on the station, with what the feedback needs from the scenario (the
+    scene graph, the ground model for the sole sensors, the ``imu_noise`` seed)."""
+    ground = (station.plant.GetModelInstanceByName(scenario.ground_model)
+              if scenario.ground_model else None)
+    return AddWalkingStack(station.builder, station.plant, station.model, plan, planner,
+                           stabiliser=stabiliser, scene_graph=station.scene_graph,
+                           ground_model=ground,
+                           seed=derive_seeds(scenario.random_seed).imu_noise, **kwargs)
+
+
+def feedback_log_ports(stack: WalkingStack) -> dict:
+    """The estimator's and the stabiliser's output ports to log (none when not added)."""
+    ports = {}
+    if stack.estimator is not None:
+        ports |= {name: stack.estimator.GetOutputPort(name)
+                  for name in ("com_estimate", "com_velocity_estimate", "zmp_measured")}
+    if stack.stabiliser is not None:
+        ports |= {name: stack.stabiliser.GetOutputPort(name)
+                  for name in ("zmp_desired", "dcm_error", "com_offset")}
+    return ports
 
 
 def metrics(handles, logs: dict) -> dict:
