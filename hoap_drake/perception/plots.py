@@ -70,8 +70,17 @@ def _segmentation(path, result, noisy, title=""):
     return path
 
 
+def top_view_plot(path, env, truth, plan, s, space=None):
+    """Fig. 6.5: the room from above: true and perceived boxes, the RRT-Connect trees and the
+    COM path; `s` is the perception task (its planner's start and goal)."""
+    return _top_view_env(path, env, truth, plan, s, space)
+
+
 def _top_view(path, result, truth, plan, s, space):
-    env = result.environment
+    return _top_view_env(path, result.environment, truth, plan, s, space)
+
+
+def _top_view_env(path, env, truth, plan, s, space):
     fig, ax = plt.subplots(figsize=(8, 6.6))
     x0, x1, y0, y1 = env.bounds
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=2, color="k"))

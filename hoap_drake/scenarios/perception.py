@@ -94,6 +94,10 @@ class PerceptionTask:
       noise: the depth noise model (`DepthNoiseConfig`).
       pipeline: the front end's settings (`PipelineConfig`).
       obstacles: the models (added by directives) that the run scores its boxes against.
+      environment_file: an environment file (``.xml`` / ``.json``, e.g. what
+        ``hoap-drake perceive`` wrote from a real cloud) used instead of the camera: no frame is
+        rendered; the run scores that environment against the directives' obstacles and plans
+        the COM path on it. A relative path is taken from the current folder.
       floor_height: the floor's true height, m.
       planner: the COM path query.
       targets: what counts as success.
@@ -103,6 +107,7 @@ class PerceptionTask:
     noise: DepthNoiseConfig = dataclasses.field(default_factory=DepthNoiseConfig)
     pipeline: PipelineConfig = dataclasses.field(default_factory=PipelineConfig)
     obstacles: typing.List[str] = dataclasses.field(default_factory=list)
+    environment_file: str = ""
     floor_height: float = 0.0
     planner: PlannerSettings = dataclasses.field(default_factory=PlannerSettings)
     targets: AccuracyTargets = dataclasses.field(default_factory=AccuracyTargets)
@@ -126,6 +131,9 @@ def validate(scenario, where: str) -> None:
         raise ConfigError(f"{where}: planner.robot_radius must be > 0 and planner.margin >= 0")
     if s.planner.max_iterations < 1:
         raise ConfigError(f"{where}: planner.max_iterations must be >= 1")
+    if s.environment_file and not Path(s.environment_file).is_file():
+        raise ConfigError(f"{where}: task.environment_file {s.environment_file!r} is not a file "
+                          "(give an environment .xml / .json, e.g. from hoap-drake perceive)")
     names = [d.add_model.name for d in scenario.directives if d.add_model is not None]
     for name in s.obstacles:
         if name not in names:
@@ -214,8 +222,7 @@ def simulate_frames(s, meshcat=None, name: str = "perception"):
     return h, root, truth
 
 
-def _frame_metrics(result, truth, s) -> dict:
-    env = result.environment
+def _frame_metrics(env, truth, s) -> dict:
     tall = [t for t in truth if t.size[2] > s.task.targets.min_obstacle_height]
     acc = compare_boxes(env.obstacles, truth, s.task.targets.match_gate_m)
     normal_err, offset_err = floor_errors(env, true_height=s.task.floor_height)
@@ -235,57 +242,24 @@ def _frame_metrics(result, truth, s) -> dict:
 def run(scenario, name: str, out_dir, context, options) -> dict:
     """Runs the scenario and writes its outputs into `out_dir` (module docstring)."""
     from hoap_drake.perception.plots import perception_plots
-    from hoap_drake.planning.com_path import free_space, path_clearance, plan_com_path_detailed
-    from hoap_drake.planning.rrt import PlanningError
-    from hoap_drake.walking.footstep_plans import plan_along_path
+    from hoap_drake.planning.com_path import free_space
 
     s = scenario
     out_dir = Path(out_dir)
     do_record = s.record if options.record is None else options.record
     meshcat = make_meshcat() if do_record else None
+    if s.task.environment_file:
+        return _run_environment_file(s, name, out_dir, meshcat)
     wall0 = time.perf_counter()
     h, root, truth = simulate_frames(s, meshcat, name)
     results = h.front_end.results
-    per_frame = [_frame_metrics(r, truth, s) for r in results]
+    per_frame = [_frame_metrics(r.environment, truth, s) for r in results]
     last = results[-1]
     env = last.environment
 
     # The COM path on the last frame's environment.
-    p = s.task.planner
-    failure = None
-    plan = None
-    t = time.perf_counter()
-    try:
-        plan = plan_com_path_detailed(env, p.start_xy, p.goal_xy, robot_radius=p.robot_radius,
-                                      margin=p.margin, seed=derive_seeds(s.random_seed).rrt,
-                                      max_iterations=p.max_iterations, config=p.path)
-    except PlanningError as e:
-        failure = f"no COM path: {e}"
-    plan_ms = (time.perf_counter() - t) * 1e3
-
     metrics = _summarise(per_frame, results, truth, s)
-    metrics["plan_ms"] = plan_ms
-    walk_steps = None
-    if plan is not None:
-        true_env = dataclasses.replace(env, obstacles=tuple(truth))
-        true_space = free_space(true_env, p.robot_radius, 0.0, p.path.grid_resolution)
-        metrics.update({
-            "path_length_m": plan.length,
-            "path_clearance_min_m": plan.clearance_min,
-            "path_clearance_true_min_m": path_clearance(true_space, plan.path),
-            "path_curvature_max": plan.curvature_max,
-            "path_sharp_corners": plan.sharp_corners,
-            "path_points": len(plan.path),
-            "rrt_ms": plan.stats["rrt_ms"],
-            "rrt_iterations": plan.stats["iterations"],
-            "rrt_tree_sizes": [plan.stats["start_tree"], plan.stats["goal_tree"]],
-            "rrt_path_length_m": float(np.linalg.norm(np.diff(plan.rrt_path, axis=0), axis=1).sum()),
-        })
-        try:
-            walk_steps = plan_along_path(plan.path).n_steps
-        except HoapDrakeError as e:
-            failure = f"the footstep planner rejected the COM path: {e}"
-    metrics["walk_steps"] = walk_steps
+    plan, failure = _plan_path(env, truth, s, metrics)
     failure = failure or _failure(metrics, s)
 
     # Outputs.
@@ -296,6 +270,7 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
         h.sensor.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
     noisy = np.asarray(h.noise.get_output_port().Eval(
         h.noise.GetMyContextFromRoot(root)).data)[:, :, 0].copy()
+    p = s.task.planner
     plots = perception_plots(out_dir / "plots", last, truth, plan, s.task, clean, noisy, results,
                              None if plan is None else free_space(env, p.robot_radius, p.margin))
     stage_names = list(results[0].timings_ms)
@@ -319,6 +294,100 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
     wall = time.perf_counter() - wall0
     sim_time = root.get_time()
     summary = run_summary(name, s.random_seed, sim_time_s=sim_time, wall_time_s=wall,
+                          failure=failure, metrics=metrics, plots=plots, out_dir=out_dir,
+                          seeds=derive_seeds(s.random_seed).as_dict())
+    write_json_atomic(out_dir / "summary.json", summary)
+    return summary
+
+
+def _plan_path(env, truth, s, metrics: dict):
+    """The COM path on `env` (RRT-Connect, shortcuts, corners), its metrics added to `metrics`
+    (its clearance to the true boxes too) and the footsteps along it; (plan or None, failure or
+    None)."""
+    from hoap_drake.planning.com_path import free_space, path_clearance, plan_com_path_detailed
+    from hoap_drake.planning.rrt import PlanningError
+    from hoap_drake.walking.footstep_plans import plan_along_path
+
+    p = s.task.planner
+    failure = None
+    plan = None
+    t = time.perf_counter()
+    try:
+        plan = plan_com_path_detailed(env, p.start_xy, p.goal_xy, robot_radius=p.robot_radius,
+                                      margin=p.margin, seed=derive_seeds(s.random_seed).rrt,
+                                      max_iterations=p.max_iterations, config=p.path)
+    except PlanningError as e:
+        failure = f"no COM path: {e}"
+    metrics["plan_ms"] = (time.perf_counter() - t) * 1e3
+    walk_steps = None
+    if plan is not None:
+        true_env = dataclasses.replace(env, obstacles=tuple(truth))
+        true_space = free_space(true_env, p.robot_radius, 0.0, p.path.grid_resolution)
+        metrics.update({
+            "path_length_m": plan.length,
+            "path_clearance_min_m": plan.clearance_min,
+            "path_clearance_true_min_m": path_clearance(true_space, plan.path),
+            "path_curvature_max": plan.curvature_max,
+            "path_sharp_corners": plan.sharp_corners,
+            "path_points": len(plan.path),
+            "rrt_ms": plan.stats["rrt_ms"],
+            "rrt_iterations": plan.stats["iterations"],
+            "rrt_tree_sizes": [plan.stats["start_tree"], plan.stats["goal_tree"]],
+            "rrt_path_length_m": float(np.linalg.norm(np.diff(plan.rrt_path, axis=0), axis=1).sum()),
+        })
+        try:
+            walk_steps = plan_along_path(plan.path).n_steps
+        except HoapDrakeError as e:
+            failure = f"the footstep planner rejected the COM path: {e}"
+    metrics["walk_steps"] = walk_steps
+    return plan, failure
+
+
+def _run_environment_file(s, name: str, out_dir: Path, meshcat) -> dict:
+    """The run of a scenario with ``task.environment_file``: that environment in place of the
+    camera's, scored against the directives' obstacles; the COM path planned on it."""
+    from hoap_drake.meshcat_draw import draw_box, draw_polyline
+    from hoap_drake.perception.environment import load_environment, obstacle_pose
+    from hoap_drake.perception.plots import top_view_plot
+    from hoap_drake.planning.com_path import free_space
+
+    wall0 = time.perf_counter()
+    env = load_environment(Path(s.task.environment_file))
+    builder = DiagramBuilder()
+    plant, scene_graph, _ = AddPlantFromDirectives(builder, s.plant_config, s.directives)
+    if meshcat is not None:
+        from pydrake.visualization import ApplyVisualizationConfig
+
+        ApplyVisualizationConfig(s.visualization, builder, plant=plant, scene_graph=scene_graph,
+                                 meshcat=meshcat)
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    truth = true_obstacles(plant, scene_graph, plant.GetMyContextFromRoot(root), s.task.obstacles)
+    frame = _frame_metrics(env, truth, s)
+    metrics = {"environment_file": str(s.task.environment_file), "frames": 0,
+               **{k: v for k, v in frame.items() if k not in ("accuracy", "found", "true")},
+               "obstacles_found": frame["found"], "obstacles_true": frame["true"],
+               "obstacles_perceived": len(env.obstacles),
+               "missed": sorted(frame["accuracy"].missed)}
+    plan, failure = _plan_path(env, truth, s, metrics)
+    failure = failure or _failure(metrics, s)
+    write_environment_xml(out_dir / "environment.xml", env)
+    write_environment_json(out_dir / "environment.json", env)
+    write_environment_sdf(out_dir / "perceived_obstacles.sdf", env)
+    p = s.task.planner
+    plots = [top_view_plot(out_dir / "plots" / "top_view.png", env, truth, plan, s.task,
+                           None if plan is None else free_space(env, p.robot_radius, p.margin))]
+    if plan is not None:
+        write_npz_atomic(out_dir / "logs.npz", com_path=plan.path, rrt_path=plan.rrt_path,
+                         shortcut_path=plan.shortcut)
+    if meshcat is not None:
+        diagram.ForcedPublish(root)
+        for o in env.obstacles:
+            draw_box(meshcat, f"perception/boxes/{o.id}", o.size, obstacle_pose(o))
+        if plan is not None:
+            draw_polyline(meshcat, "perception/com_path", plan.path, z=0.01)
+        write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())
+    summary = run_summary(name, s.random_seed, wall_time_s=time.perf_counter() - wall0,
                           failure=failure, metrics=metrics, plots=plots, out_dir=out_dir,
                           seeds=derive_seeds(s.random_seed).as_dict())
     write_json_atomic(out_dir / "summary.json", summary)

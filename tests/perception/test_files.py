@@ -232,3 +232,25 @@ def test_open3d_prints_nothing_on_a_truncated_cloud(tmp_path):
     lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("hoap-drake: error: "), lines
     assert "Open3D could not read it" in lines[0] and "end of file" in lines[0], lines
+
+
+def test_a_scenario_takes_the_environment_file_instead_of_its_camera(tmp_path, room, capsys):
+    """perceive -> environment.xml -> the perception scenario with task.environment_file: no
+    frame rendered, the file's boxes scored against the directives' obstacles, a COM path."""
+    ply, pose = REPO / "data/examples/room.ply", REPO / "data/examples/room_camera.yaml"
+    assert main(["perceive", str(ply), "--pose", str(pose), "--out", str(tmp_path / "p")]) == 0
+    env_file = tmp_path / "p" / "environment.xml"
+    out = tmp_path / "run"
+    assert main(["run", "perception", "--set", f"task.environment_file={env_file}", "--out",
+                 str(out), "--no-record", "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    m = summary["metrics"]
+    assert summary["success"], summary["failure"]
+    assert m["frames"] == 0 and m["environment_file"] == str(env_file)
+    assert m["obstacles_found"] == m["obstacles_true"] == 6
+    assert m["path_clearance_true_min_m"] >= room["task"].planner.robot_radius
+    assert (out / "plots" / "top_view.png").exists()
+    capsys.readouterr()
+    _one_line_error(capsys, ["run", "perception", "--set",
+                             f"task.environment_file={tmp_path / 'none.xml'}", "--out",
+                             str(tmp_path / "run2")], "task.environment_file", "is not a file")
