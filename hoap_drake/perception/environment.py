@@ -89,6 +89,10 @@ def load_environment(path) -> Environment:
         text = path.read_text(encoding="utf-8")
     except OSError as e:
         raise DataError(f"environment file {path} cannot be read: {e.strerror}") from e
+    except UnicodeDecodeError as e:
+        raise DataError(f"environment file {path}: not UTF-8 text (byte {e.start} is "
+                        f"0x{e.object[e.start]:02x}); give a .xml or .json file written by "
+                        "hoap-drake") from None
     if path.suffix.lower() == ".json":
         return _from_json(path, text)
     if path.suffix.lower() == ".xml":
@@ -212,6 +216,20 @@ def _from_json(path: Path, text: str) -> Environment:
             raise DataError(f"{path}: {where} = {value!r} must be {n} finite numbers")
         return v
 
+    def count(d, key, where):
+        value = d.get(key, 0)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise DataError(f"{path}: {where}.{key} = {value!r} must be a count (an integer "
+                            ">= 0)")
+        return value
+
+    def text_field(d, key, where, default=None):
+        value = d.get(key, default) if default is not None else get(d, key, where)
+        if not isinstance(value, str) or not value:
+            raise DataError(f"{path}: {where + '.' if where else ''}{key} = {value!r} must be a "
+                            "non-empty text")
+        return value
+
     if get(data, "version", "the file") != FORMAT_VERSION:
         raise DataError(f"{path}: version {data['version']!r} is not the supported version "
                         f"{FORMAT_VERSION}")
@@ -219,7 +237,7 @@ def _from_json(path: Path, text: str) -> Environment:
     try:
         floor = Plane(vec(get(floor_d, "normal", "floor"), 3, "floor.normal"),
                       float(vec([get(floor_d, "offset", "floor")], 1, "floor.offset")[0]),
-                      int(floor_d.get("inliers", 0)))
+                      count(floor_d, "inliers", "floor"))
     except DataError as e:
         raise DataError(f"{path}: floor: {e}") from e
     b = data.get("bounds")
@@ -234,19 +252,21 @@ def _from_json(path: Path, text: str) -> Environment:
     for k, o in enumerate(items):
         where = f"obstacles[{k}]"
         fields = dict(
-            id=str(get(o, "id", where)), center=vec(get(o, "center", where), 3, f"{where}.center"),
+            id=text_field(o, "id", where),
+            center=vec(get(o, "center", where), 3, f"{where}.center"),
             size=vec(get(o, "size", where), 3, f"{where}.size"),
             rotation=RotationMatrix(RollPitchYaw(vec(get(o, "rpy", where), 3,
                                                      f"{where}.rpy"))).matrix(),
             aabb_min=vec(get(o, "aabb_min", where), 3, f"{where}.aabb_min"),
             aabb_max=vec(get(o, "aabb_max", where), 3, f"{where}.aabb_max"),
-            n_points=int(o.get("points", 0)))
+            n_points=count(o, "points", where))
         try:
             obstacles.append(Obstacle(**fields))
         except DataError as e:
             raise DataError(f"{path}: {where}: {e}") from e
     try:
-        return Environment(floor, tuple(obstacles), bounds, data.get("frame", "world"))
+        return Environment(floor, tuple(obstacles), bounds,
+                           text_field(data, "frame", "", default="world"))
     except DataError as e:
         raise DataError(f"{path}: {e}") from e
 

@@ -11,6 +11,8 @@ Files read
 - ``ZMP_left_leg``, ``ZMP_right_leg``: three whitespace-separated numbers per line; column 2
   is the sagittal ZMP of that foot, mm from the ankle axis.
 
+Values beyond a full turn of counts (75,240) or 1 m of ZMP are refused as corrupt.
+
 Derivations and findings: docs/chapter2.md#stand-up-recording
 """
 
@@ -47,6 +49,10 @@ _ZMP_LEFT_FILE = "ZMP_left_leg"
 _ZMP_RIGHT_FILE = "ZMP_right_leg"
 _JOINTS_COLUMNS = 25
 _ZMP_COLUMNS = 3
+#: Plausibility limits: an encoder count (or the period in ms) within one full turn, a foot's
+#: ZMP within 1 m of its ankle.
+_MAX_COUNTS = 360 * COUNTS_PER_DEGREE
+_MAX_ZMP_MM = 1000.0
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -106,7 +112,9 @@ def encoder_counts_to_sagittal_angles(c5, c6, c7) -> np.ndarray:
     return np.stack([-c7 * k, (-c6 - c7) * k, (c5 - c6 - c7) * k], axis=1)
 
 
-def _read_rows(path: Path, columns: int, separator: str | None, kind: type, what: str):
+def _read_rows(path: Path, columns: int, separator: str | None, kind: type, what: str,
+               limit: float, unit: str):
+    """The rows of a recording file, each `columns` values of `kind`, |value| <= `limit`."""
     if not path.is_file():
         raise DataError(
             f"{path}: file not found ({what}); put the HOAP-3 stand-up recording there or set "
@@ -138,6 +146,12 @@ def _read_rows(path: Path, columns: int, separator: str | None, kind: type, what
                     f"{path}, line {number}: non-finite value (NaN or inf); fix or re-export "
                     f"the file"
                 )
+            big = next((f for f, v in zip(fields, values) if abs(v) > limit), None)
+            if big is not None:
+                raise DataError(
+                    f"{path}, line {number}: field {big!r} is beyond +-{limit:g} ({unit}); "
+                    f"the file is corrupt or not the stand-up recording"
+                )
             rows.append(values)
     if not rows:
         raise DataError(f"{path}: the file is empty; expected one sample per line ({what})")
@@ -164,9 +178,12 @@ def load_hoap3_standup(folder: str | os.PathLike | None = None) -> Hoap3StandupR
             f"{root}: folder of the HOAP-3 stand-up recording not found; pass its path or set "
             f"{STANDUP_ENV_VAR}"
         )
-    joints = _read_rows(root / _JOINTS_FILE, _JOINTS_COLUMNS, ";", int, "joint encoder counts")
-    left = _read_rows(root / _ZMP_LEFT_FILE, _ZMP_COLUMNS, None, float, "left foot ZMP")
-    right = _read_rows(root / _ZMP_RIGHT_FILE, _ZMP_COLUMNS, None, float, "right foot ZMP")
+    joints = _read_rows(root / _JOINTS_FILE, _JOINTS_COLUMNS, ";", int, "joint encoder counts",
+                        _MAX_COUNTS, "a full turn of encoder counts, or ms")
+    left = _read_rows(root / _ZMP_LEFT_FILE, _ZMP_COLUMNS, None, float, "left foot ZMP",
+                      _MAX_ZMP_MM, "mm")
+    right = _read_rows(root / _ZMP_RIGHT_FILE, _ZMP_COLUMNS, None, float, "right foot ZMP",
+                       _MAX_ZMP_MM, "mm")
     n = joints.shape[0]
     for name, rows in ((_ZMP_LEFT_FILE, left), (_ZMP_RIGHT_FILE, right)):
         if rows.shape[0] != n:
