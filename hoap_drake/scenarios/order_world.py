@@ -18,15 +18,19 @@ perceived one), else the scene's ground truth (the listed obstacle models' boxes
 Derivations: docs/orders.md#the-world
 """
 
-from __future__ import annotations
+import dataclasses
+import typing
 
 import numpy as np
 from pydrake.math import RollPitchYaw
+from pydrake.multibody.parsing import ModelDirective
+from pydrake.multibody.plant import MultibodyPlantConfig
 from pydrake.systems.framework import DiagramBuilder
 
 from hoap_drake.environment import Environment, Plane
 from hoap_drake.errors import ConfigError
 from hoap_drake.planning.world import Pose2, World, make_world
+from hoap_drake.scenarios.config import RobotConfig
 
 __all__ = ["scene_world", "perceived_world", "scene_poses", "standing_pose_in_chair",
            "DOOR_BODY", "CHAIR_BODY"]
@@ -69,16 +73,37 @@ def _seats_robot(scenario) -> bool:
     return scenario.robot.model_instance in names and scenario.robot.initial_posture == "seated"
 
 
+@dataclasses.dataclass
+class _Scene:
+    """The part of a scenario file that places the models and the robot (the rest ignored)."""
+
+    plant_config: MultibodyPlantConfig = dataclasses.field(
+        default_factory=lambda: MultibodyPlantConfig(time_step=0.001))
+    directives: typing.List[ModelDirective] = dataclasses.field(default_factory=list)
+    robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
+
+
+def _load_scene(path) -> _Scene:
+    from pydrake.common.yaml import yaml_load_typed
+
+    try:
+        return yaml_load_typed(schema=_Scene, filename=str(path), defaults=_Scene(),
+                               allow_yaml_with_no_schema=True)
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
+        raise ConfigError(f"{path}: cannot read its directives and robot ("
+                          f"{' '.join(str(e).split())})") from e
+
+
 def standing_pose_in_chair(scenario=None, *, chair_model: str = "chair") -> tuple[Pose2, str]:
     """The robot's pose after the stand-up in the chair's frame C, and which scenario it came
     from (module docstring)."""
-    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+    from hoap_drake.scenarios.config import resolve_scenario
 
     source = scenario
     name = "this scenario"
     if scenario is None or not _seats_robot(scenario):
         name, path = resolve_scenario("stand_up")
-        source = load_scenario(path)
+        source = _load_scene(path)
     X_WC = scene_poses(source, chair_model=chair_model)["chair"]
     if X_WC is None:
         raise ConfigError(f"scenario {name}: no chair model {chair_model!r} to stand up from")

@@ -6,6 +6,14 @@ behaviour), ``.probabilities(x)`` / ``.select(x)``, ``.for_robot(rho)``, ``to_di
 ``state`` (6), output ports ``behaviour`` (1, index into ``BEHAVIOURS``) and
 ``probabilities`` (4).
 
+The temporal model over the selector (not in the thesis, which selects each sample on its own):
+a hidden-Markov forward filter over the four behaviours, the selector's probabilities as the
+emissions and a left-to-right transition matrix (a behaviour is followed by the next one only,
+``release`` is absorbing, the stay probability from each behaviour's expected duration):
+``left_to_right_transitions``, ``forward_step``, ``forward_filter``; the ``BehaviourFilter``
+LeafSystem (``AddBehaviourFilter``, discrete state = the filtered belief): input port
+``probabilities`` (4), output ports ``behaviour`` (1) and ``belief`` (4).
+
 Derivations and findings: docs/chapter4.md#behaviour-selector
 """
 
@@ -30,6 +38,12 @@ __all__ = [
     "SelectorMatrix",
     "BehaviourSelector",
     "AddBehaviourSelector",
+    "EMISSION_FLOOR",
+    "left_to_right_transitions",
+    "forward_step",
+    "forward_filter",
+    "BehaviourFilter",
+    "AddBehaviourFilter",
 ]
 
 _log = logging.getLogger(__name__)
@@ -298,4 +312,131 @@ def AddBehaviourSelector(builder: DiagramBuilder, selector: SelectorMatrix, *,
     """Add a ``BehaviourSelector`` named ``name`` to ``builder`` and return it."""
     system = builder.AddSystem(BehaviourSelector(selector))
     system.set_name(name)
+    return system
+
+
+# --------------------------------------------------------------------------- temporal model
+#: The least emission the filter takes from the selector: the selector's probabilities are
+#: normalised in floating point and can underflow to 0, and one zero would veto a behaviour
+#: for good (the same reason as the matrix's Laplace smoothing).
+EMISSION_FLOOR = 1e-12
+
+
+def left_to_right_transitions(durations, dt: float) -> np.ndarray:
+    """The ``(4, 4)`` transition matrix ``A[i, j] = P(b_{k+1} = j | b_k = i)`` of the
+    left-to-right chain approach -> grasp -> pull_back -> release over steps of ``dt`` s: each
+    behaviour stays with probability ``1 - dt / d_i`` (a geometric sojourn of mean ``d_i``, the
+    behaviour's expected duration, s) and otherwise moves to the next; ``release`` is
+    absorbing (its duration is not used)."""
+    d = np.asarray(durations, dtype=float).reshape(-1)
+    m = len(BEHAVIOURS)
+    if d.shape != (m,) or not np.all(np.isfinite(d)) or np.any(d[:-1] <= 0):
+        raise ConfigError(f"left_to_right_transitions: durations {d.tolist()}; expected {m} "
+                          f"finite expected durations (s), the first {m - 1} positive, in "
+                          f"{BEHAVIOURS} order")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigError(f"left_to_right_transitions: dt = {dt!r}; expected a positive step, s")
+    leave = np.minimum(1.0, dt / d[:-1])
+    A = np.zeros((m, m))
+    A[np.arange(m - 1), np.arange(m - 1)] = 1.0 - leave
+    A[np.arange(m - 1), np.arange(1, m)] = leave
+    A[m - 1, m - 1] = 1.0
+    return A
+
+
+def forward_step(belief, emission, A) -> np.ndarray:
+    """One step of the HMM forward filter: ``b' ~ max(e, EMISSION_FLOOR) * (A^T b)``,
+    normalised to sum 1 (``belief`` and ``emission``: ``(4,)``, ``A`` of
+    `left_to_right_transitions`)."""
+    b = np.asarray(belief, dtype=float)
+    e = np.asarray(emission, dtype=float)
+    if e.shape != (len(BEHAVIOURS),) or not np.all(np.isfinite(e)):
+        raise DataError(f"forward_step: emission {e.tolist()}; expected {len(BEHAVIOURS)} finite "
+                        "probabilities")
+    new = np.maximum(e, EMISSION_FLOOR) * (A.T @ b)
+    return new / new.sum()
+
+
+def forward_filter(emissions, A, initial=None) -> np.ndarray:
+    """The filtered beliefs ``(n, 4)`` of a sequence of emissions ``(n, 4)`` (each row the
+    selector's probabilities), from ``initial`` (default: certainly ``approach``)."""
+    E = np.asarray(emissions, dtype=float)
+    if E.ndim != 2 or E.shape[1] != len(BEHAVIOURS):
+        raise DataError(f"forward_filter: emissions of shape {E.shape}; expected (n, "
+                        f"{len(BEHAVIOURS)})")
+    b = _initial_belief(initial)
+    out = np.empty_like(E)
+    for k, e in enumerate(E):
+        b = out[k] = forward_step(b, e, A)
+    return out
+
+
+def _initial_belief(initial) -> np.ndarray:
+    m = len(BEHAVIOURS)
+    if initial is None:
+        return np.eye(m)[0]
+    b = np.asarray(initial, dtype=float)
+    if b.shape != (m,) or np.any(b < 0) or not np.isclose(b.sum(), 1.0):
+        raise DataError(f"initial belief {b.tolist()}: expected {m} non-negative numbers that "
+                        "sum to 1")
+    return b
+
+
+class BehaviourFilter(LeafSystem):
+    """The selector's temporal model online: the HMM forward filter of `forward_step`.
+
+    .. pydrake_system::
+
+        name: BehaviourFilter
+        input_ports:
+        - probabilities
+        output_ports:
+        - behaviour
+        - belief
+
+    - ``probabilities`` (4): the selector's ``P(b | state)`` (`BehaviourSelector`), the
+      emissions, in ``BEHAVIOURS`` order.
+    - ``behaviour`` (1): the index into ``plan.BEHAVIOURS`` of the most probable behaviour under
+      the filtered belief, as a float.
+    - ``belief`` (4): the filtered belief ``P(b_k | e_1 .. e_k)``, sums to 1.
+
+    Discrete state: the belief (4), updated every ``period`` s (from t = ``period``) by
+    `forward_step` with the transition matrix of `left_to_right_transitions` (``durations``:
+    each behaviour's expected duration, s); it starts at ``initial`` (default: certainly
+    ``approach``). The outputs read the state only (no direct feedthrough).
+    """
+
+    def __init__(self, durations, period: float, initial=None):
+        super().__init__()
+        self._A = left_to_right_transitions(durations, period)
+        self._period = float(period)
+        b0 = _initial_belief(initial)
+        self._input = self.DeclareVectorInputPort("probabilities", len(BEHAVIOURS))
+        self._belief = self.DeclareDiscreteState(b0)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, self._period, self._update)
+        self.DeclareStateOutputPort("belief", self._belief)
+        self.DeclareVectorOutputPort("behaviour", 1, self._calc_behaviour,
+                                     prerequisites_of_calc={
+                                         self.discrete_state_ticket(self._belief)})
+
+    def transitions(self) -> np.ndarray:
+        return self._A.copy()
+
+    def _update(self, context, discrete_state):
+        b = context.get_discrete_state(self._belief).get_value()
+        e = np.asarray(self._input.Eval(context), dtype=float)
+        discrete_state.get_mutable_vector(self._belief).SetFromVector(forward_step(b, e, self._A))
+
+    def _calc_behaviour(self, context, output: BasicVector):
+        b = context.get_discrete_state(self._belief).get_value()
+        output.SetFromVector([float(np.argmax(b))])
+
+
+def AddBehaviourFilter(builder: DiagramBuilder, selector: BehaviourSelector, durations,
+                       period: float, *, name: str = "door.behaviour_filter") -> BehaviourFilter:
+    """Add a ``BehaviourFilter`` named ``name`` fed by ``selector``'s ``probabilities`` and
+    return it."""
+    system = builder.AddSystem(BehaviourFilter(durations, period))
+    system.set_name(name)
+    builder.Connect(selector.GetOutputPort("probabilities"), system.GetInputPort("probabilities"))
     return system
