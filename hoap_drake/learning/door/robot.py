@@ -79,15 +79,18 @@ def _arm_model() -> tuple:
     bent["RARM_JOINT4"] = float(joint("RARM_JOINT4").lower)  # the elbow at its flexion limit
     sh_b, _, hand_b = points(bent)
     reach_min = float(np.linalg.norm(hand_b - sh_b))
-    # The upper arm's radius, from the model's own geometry.
-    root = ET.parse(MODELS_DIR / "hoap3.urdf").getroot()
+    # The upper arm's radius, from the model's own primitive geometry (the shipped URDF's
+    # visuals are meshes; the primitives are the URDF generator's, meshes=False).
+    from hoap_drake.robot.urdf import hoap3_urdf_text
+
+    root = ET.fromstring(hoap3_urdf_text(meshes=False))
     radius = None
     for link in root.iter("link"):
         if link.get("name") == "RARM_LINK3":
             cyl = link.find("visual/geometry/cylinder")
             radius = float(cyl.get("radius"))
     if radius is None:
-        raise DataError(f"{MODELS_DIR / 'hoap3.urdf'}: RARM_LINK3 has no cylinder geometry; "
+        raise DataError("hoap3_urdf_text(meshes=False): RARM_LINK3 has no cylinder geometry; "
                         "cannot size the robot's width")
     half = max(abs(sh[1] - com[1]), abs(elbow[1] - com[1])) + radius
     off = np.array([com[0], com[1], 0.0])
