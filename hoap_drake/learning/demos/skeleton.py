@@ -338,7 +338,11 @@ def read_skeleton_trial(csv_path, *, max_gap_s: float = DEFAULT_MAX_GAP_S) -> Sk
     weight = _number(meta, "weight_kg", jwhere, 10.0, 400.0, "kg")
     door = DoorInCamera.from_dict(_field(meta, "door", jwhere), jwhere)
 
-    text = csv_path.read_text(encoding="utf-8")
+    try:
+        text = csv_path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DataError(f"{csv_path}: not UTF-8 text (byte {e.start} is "
+                        f"0x{e.object[e.start]:02x}); a trial is a CSV file") from None
     lines = text.splitlines()
     if not lines:
         raise DataError(f"{csv_path}: empty file; expected a header and one row per frame")
