@@ -175,9 +175,11 @@ def read_yaml_text(path) -> str:
         raise ConfigError(f"{path}: cannot be read ({e.strerror or type(e).__name__})") from e
     if "\x00" in text:
         raise ConfigError(f"{path}: holds NUL bytes, not a YAML text file")
-    loader = _DuplicateKeyCheck(text)
-    loader.where = str(path)
+    loader = None
     try:
+        # The reader refuses control characters already here.
+        loader = _DuplicateKeyCheck(text)
+        loader.where = str(path)
         loader.get_single_node()
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
