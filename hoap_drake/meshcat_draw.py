@@ -78,16 +78,22 @@ def draw_footsteps(meshcat: Meshcat, path: str, steps, *, length: float, width: 
         "right": ([i for i, s in enumerate(sides) if s == "R"], RIGHT_FOOT_RGBA),
         "left": ([i for i, s in enumerate(sides) if s == "L"], LEFT_FOOT_RGBA)}
     for name, (indices, rgba) in groups.items():
-        if not indices:
-            continue
-        start, end = [], []
-        for i in indices:
-            corners = footprint_corners(*S[i], length, width, centre_ahead)
-            start.append(corners)
-            end.append(np.roll(corners, -1, axis=0))
-        A = _points_3xN(np.vstack(start), z)
-        B = _points_3xN(np.vstack(end), z)
-        meshcat.SetLineSegments(f"{path}/{name}", A, B, line_width, rgba)
+        if indices:
+            draw_outlines(meshcat, f"{path}/{name}",
+                          [footprint_corners(*S[i], length, width, centre_ahead)
+                           for i in indices], z=z, line_width=line_width, rgba=rgba)
+
+
+def draw_outlines(meshcat: Meshcat, path: str, polygons, *, z: float = 0.002,
+                  line_width: float = 2.0, rgba: Rgba = PATH_RGBA) -> None:
+    """Closed outlines of `polygons` (each (K, 2) at height `z`, or (K, 3), m) as one set of
+    line segments at `path`."""
+    polygons = [np.asarray(P, dtype=float) for P in polygons]
+    if not polygons:
+        raise ValueError("no polygons to draw")
+    A = np.vstack(polygons)
+    B = np.vstack([np.roll(P, -1, axis=0) for P in polygons])
+    meshcat.SetLineSegments(path, _points_3xN(A, z), _points_3xN(B, z), line_width, rgba)
 
 
 def draw_marker(meshcat: Meshcat, path: str, p_WM, *, radius: float = 0.03,

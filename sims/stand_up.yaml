@@ -30,6 +30,14 @@ directives:
 visualization:
   publish_period: 0.03125
   publish_contacts: true
+# The recording's camera (hoap_drake/scenarios/visualization.py ViewConfig): the chair and the robot from the front right;
+# contact forces at 4 mm per N (the 88 N weight as a 0.35 m arrow).
+view:
+  camera_offset: [0.55, -0.65, 0.2]
+  target: [0.0, 0.0, 0.22]
+  follow: false
+  contact_force_scale: 0.004
+  contact_force_threshold: 0.5
 log_period: 0.01
 robot:
   model_instance: hoap3

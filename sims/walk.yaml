@@ -21,6 +21,14 @@ directives:
 visualization:
   publish_period: 0.03125
   publish_contacts: true
+# The recording's camera (hoap_drake/scenarios/visualization.py ViewConfig): from the right side, following the pelvis along the walk;
+# contact forces at 4 mm per N (the 88 N weight as a 0.35 m arrow).
+view:
+  camera_offset: [0.35, -0.85, 0.3]
+  target: [0.0, 0.0, 0.25]
+  follow: true
+  contact_force_scale: 0.004
+  contact_force_threshold: 0.5
 log_period: 0.01
 robot:
   model_instance: hoap3

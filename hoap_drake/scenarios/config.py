@@ -30,6 +30,7 @@ from hoap_drake.scenarios.perception import PerceptionTask
 from hoap_drake.scenarios.posture import PostureTask
 from hoap_drake.scenarios.stand_up import StandUpTask
 from hoap_drake.scenarios.station import FLOOR_HALF_SIZE
+from hoap_drake.scenarios.visualization import ViewConfig, validate_view
 from hoap_drake.scenarios.walk import WalkTask
 
 #: The task variants a scenario can hold, tagged in YAML by the class name (``!WalkTask``).
@@ -98,6 +99,7 @@ class Scenario:
     directives: list[ModelDirective] = dataclasses.field(default_factory=list)
     visualization: VisualizationConfig = dataclasses.field(
         default_factory=lambda: VisualizationConfig(publish_period=1 / 32))
+    view: ViewConfig = dataclasses.field(default_factory=ViewConfig)
     robot: RobotConfig = dataclasses.field(default_factory=RobotConfig)
     fall: FallConfig = dataclasses.field(default_factory=FallConfig)
     log_period: float = 0.005
@@ -232,6 +234,7 @@ def validate_scenario(s: Scenario, where: str) -> None:
                                  "metrics have samples")
     require_number(s.visualization.publish_period, f"{where}: visualization.publish_period",
                    0.0, 1.0, lo_open=True, unit="s")
+    validate_view(s.view, f"{where}: view")
     for name, lo, hi in (("penetration_allowance", 0.0, 0.1), ("stiction_tolerance", 0.0, 1.0),
                          ("sap_near_rigid_threshold", 0.0, 1e3)):
         require_number(getattr(s.plant_config, name), f"{where}: plant_config.{name}", lo, hi,

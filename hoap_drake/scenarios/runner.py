@@ -3,8 +3,9 @@
 `run_scenario(scenario, name, out_dir)`: prepare (the task's, cached) -> build (`BuildStation`)
 -> simulate (seeded initial state, the fall monitor; an error raised by a system
 mid-run fails the run with its time) -> outputs: ``recording.html`` (Meshcat `StaticHtml`),
-``summary.json``, ``plots/*.png`` and ``logs.npz``, written into a fresh folder beside
-`out_dir` that replaces it as a whole at the end (`hoap_drake.io.staged_dir`): an interrupted
+``summary.json``, ``plots/*.png`` and ``logs.npz``, and for every run (standalone tasks too)
+``report.html`` (`report.write_report`), written into a fresh folder beside `out_dir` that
+replaces it as a whole at the end (`hoap_drake.io.staged_dir`): an interrupted
 or failed run leaves an earlier run's folder as it was. `PROGRESS` says where a run is (its
 phase, the simulated time), for the CLI's line on an interruption.
 The metrics are the station's (`metrics.posture_metrics`) and the task's; the failure is the
@@ -35,6 +36,7 @@ from hoap_drake.io import (
 )
 from hoap_drake.scenarios import metrics as metrics_module
 from hoap_drake.scenarios.prepare import PrepareContext, default_cache_dir
+from hoap_drake.scenarios.report import write_report
 from hoap_drake.scenarios.station import (
     BuildStation,
     ScenarioHandles,
@@ -167,7 +169,9 @@ def run_scenario(scenario, name: str, out_dir: Path, *, quiet: bool = True,
                                   **({} if record is None else {"record": record}))
     PROGRESS.phase, PROGRESS.simulator = "starting", None
     with staged_dir(out_dir) as staging:
-        return _run_into(scenario, name, staging, options)
+        summary = _run_into(scenario, name, staging, options)
+        write_report(staging, summary, scenario.description)
+        return summary
 
 
 def _run_into(scenario, name: str, out_dir: Path, options: RunOptions) -> dict:

@@ -15,6 +15,7 @@ sinks through the floor: contact cannot tell a fall); then each of the task's mo
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import typing
@@ -42,6 +43,7 @@ from hoap_drake.robot.hoap3 import (
     posture,
     standing_base_pose,
 )
+from hoap_drake.scenarios.visualization import AddViewToStation
 
 
 #: Half the side of the floor (models/floor.sdf's 4 m square), m: where a robot may start or walk.
@@ -176,15 +178,23 @@ def AddRobotLoggers(builder: DiagramBuilder, scenario, plant: MultibodyPlant,
 
 def AddMeshcatVisualization(builder: DiagramBuilder, visualization, plant: MultibodyPlant,
                             scene_graph: SceneGraph, meshcat: Meshcat | None, *,
-                            lcm_buses=None) -> None:
+                            lcm_buses=None, view=None, model=None) -> None:
     """Drake's `VisualizationConfig` into `meshcat` (nothing without one), on null LCM buses:
-    Meshcat only, no LCM traffic (runs are headless)."""
+    Meshcat only, no LCM traffic (runs are headless). With a `view` (`ViewConfig`) and the
+    robot's `model`: the view's camera and contact-force scale
+    (`hoap_drake.scenarios.visualization.AddViewToStation`)."""
     if meshcat is None:
         return
     if lcm_buses is None:
         lcm_buses = ApplyLcmBusConfig({visualization.lcm_bus: None}, builder)
-    ApplyVisualizationConfig(visualization, builder, lcm_buses=lcm_buses, plant=plant,
+    drake_config = visualization
+    if view is not None:
+        drake_config = copy.copy(visualization)
+        drake_config.publish_contacts = False  # drawn at the view's scale instead
+    ApplyVisualizationConfig(drake_config, builder, lcm_buses=lcm_buses, plant=plant,
                              scene_graph=scene_graph, meshcat=meshcat)
+    if view is not None:
+        AddViewToStation(builder, view, visualization, plant, model, BASE_BODY, meshcat)
 
 
 def initial_base_pose(scenario, plant: MultibodyPlant,
@@ -221,7 +231,8 @@ def BuildStation(scenario, task, prepared=None,
     task_handles = task.build(station, scenario, prepared)
     loggers = AddRobotLoggers(builder, scenario, plant, scene_graph, model,
                               task_handles.log_ports)
-    AddMeshcatVisualization(builder, scenario.visualization, plant, scene_graph, meshcat)
+    AddMeshcatVisualization(builder, scenario.visualization, plant, scene_graph, meshcat,
+                            view=scenario.view, model=model)
     diagram = builder.Build()
     diagram.set_name(task.NAME)
     monitor = FallMonitor(diagram, plant, model, scenario.fall, task_handles.monitors)
