@@ -51,6 +51,7 @@ task: !DanceTask
   min_step_time: 0.6
   transition_time: 0.4
   hold_time: 0.3
+  smoothing_time: 0.05
   step_limits:
     max_forward: 0.04
     max_lateral: 0.03

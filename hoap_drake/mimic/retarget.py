@@ -120,6 +120,11 @@ class Hoap3Tags:
         self.R_WT_standing = R_WT
         self.shoulder_half_width = 0.5 * float(np.linalg.norm(p[_I["l_shoulder"]]
                                                               - p[_I["r_shoulder"]]))
+        # The lean of the hips-to-shoulders line exceeds the waist angle by this (the
+        # shoulders sit behind the waist axis), rad.
+        R_T0, R_P0 = trunk_frames(p[None])
+        w = self.joint_names.index(WAIST_JOINT)
+        self.waist_lean_offset = float(_lean(R_T0, R_P0)[0] - self.q_standing[self.q_index[w]])
         self.position_lower = np.array([joint(n).lower for n in self.joint_names])
         self.position_upper = np.array([joint(n).upper for n in self.joint_names])
         self.velocity_limit = np.array([joint(n).velocity_limit for n in self.joint_names])
@@ -273,12 +278,17 @@ def tag_errors(p_robot: np.ndarray, p_target: np.ndarray) -> dict:
             for k, name in enumerate(TAG_NAMES)}
 
 
-def _waist_angle(R_T: np.ndarray, R_P: np.ndarray, lower: float, upper: float) -> np.ndarray:
-    """The trunk's forward lean in the pelvis frame (rad), clipped to the waist's limits."""
+def _lean(R_T: np.ndarray, R_P: np.ndarray) -> np.ndarray:
+    """The trunk's forward lean in the pelvis frame (N,), rad."""
     z_t = R_T[:, :, 2]
-    fwd = np.sum(z_t * R_P[:, :, 0], axis=-1)
-    up = np.sum(z_t * R_P[:, :, 2], axis=-1)
-    return np.clip(np.arctan2(fwd, up), lower, upper)
+    return np.arctan2(np.sum(z_t * R_P[:, :, 0], axis=-1), np.sum(z_t * R_P[:, :, 2], axis=-1))
+
+
+def _waist_angle(tags, R_T: np.ndarray, R_P: np.ndarray, lower: float,
+                 upper: float) -> np.ndarray:
+    """The waist angle giving HOAP-3's trunk the lean of the targets' (rad), clipped to the
+    waist's limits."""
+    return np.clip(_lean(R_T, R_P) - tags.waist_lean_offset, lower, upper)
 
 
 def _base_following(tags: Hoap3Tags, p_target: np.ndarray, R_P: np.ndarray) -> np.ndarray:
@@ -333,7 +343,7 @@ class PseudoInverseRetargeter:
         tags = self.tags
         t = np.asarray(t, dtype=float)
         R_T, R_P = trunk_frames(p_target)
-        waist = _waist_angle(R_T, R_P, tags.position_lower[self._w], tags.position_upper[self._w])
+        waist = _waist_angle(tags, R_T, R_P, tags.position_lower[self._w], tags.position_upper[self._w])
         q = tags.q_standing.copy()
         q_arm = {s: q[a.position_indices].copy() for s, a in self.arms.items()}
         hand = {"R": _I["r_hand"], "L": _I["l_hand"]}
@@ -349,9 +359,12 @@ class PseudoInverseRetargeter:
             h = dt / self.substeps
             for s, arm in self.arms.items():
                 # The arm's shape (hand from shoulder) on the robot's own shoulder.
+                # Eq. 2.76 by explicit Euler over [t_{k-1}, t_k]: the target and its velocity
+                # at the step's start (k - 1), the Jacobian on the current angles.
+                j = max(k - 1, 0)
                 p_sh = tags.positions(q)[shoulder[s]]
-                target = p_sh + (p_target[k, hand[s]] - p_target[k, shoulder[s]])
-                v = v_target[k, hand[s]]
+                target = p_sh + (p_target[j, hand[s]] - p_target[j, shoulder[s]])
+                v = v_target[j, hand[s]]
                 for _ in range(self.substeps if k > 0 else 40):
                     q[arm.position_indices] = q_arm[s]
                     q_prev = q_arm[s]

@@ -38,6 +38,7 @@ from hoap_drake.mimic.retarget import Hoap3Tags
 from hoap_drake.mimic.skeleton_geometry import AddHumanSkeleton
 from hoap_drake.mimic.tracker import TrackerConfig
 from hoap_drake.robot.joints import joint
+from hoap_drake.scenarios.dance_figures import dance_dynamics, dance_figures
 from hoap_drake.scenarios.dance_motion import DanceMotion, clip_path, dance_motion
 from hoap_drake.scenarios.station import Station, TaskHandles, initial_joint_angles
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
@@ -56,6 +57,8 @@ STANDALONE = False
 
 #: The CoP counts once the plant has taken this many steps (the first contact solve).
 _SETTLE_STEPS = 2
+#: An actuator at this fraction of its peak torque counts as saturated (the plant clamps at 1).
+SATURATION = 0.999
 
 
 @dataclasses.dataclass
@@ -93,6 +96,7 @@ class DanceTask:
         at most max_time_scale (the arms' rate limits then clip what is still too fast).
       min_step_time: the shortest robot step, s (the automatic time scale keeps it).
       transition_time: the blend between periods, s; hold_time: the hold after each, s.
+      smoothing_time: the Gaussian smoothing of the upper body's joint trajectory, s.
       step_limits: the footsteps' clipping.
       gait: step width, double-support fraction, swing height, reach (step_time and the holds
         are set per period).
@@ -115,6 +119,7 @@ class DanceTask:
     min_step_time: float = 0.6
     transition_time: float = 0.4
     hold_time: float = 0.3
+    smoothing_time: float = 0.05
     step_limits: StepLimits = dataclasses.field(default_factory=StepLimits)
     gait: GaitConfig = dataclasses.field(default_factory=GaitConfig)
     planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
@@ -160,6 +165,7 @@ def validate(scenario, where: str) -> None:
     require_number(d.min_step_time, f"{where}.min_step_time", 0.2, 5.0, unit="s")
     require_number(d.transition_time, f"{where}.transition_time", 0.0, 5.0, unit="s")
     require_number(d.hold_time, f"{where}.hold_time", 0.0, 5.0, unit="s")
+    require_number(d.smoothing_time, f"{where}.smoothing_time", 0.0, 1.0, unit="s")
     require_number(d.step_limits.max_forward, f"{where}.step_limits.max_forward", 0.0,
                    d.gait.max_step_length, unit="m", why="within the legs' reach")
     require_number(d.step_limits.max_lateral, f"{where}.step_limits.max_lateral", 0.0,
@@ -274,8 +280,9 @@ def metrics(handles, logs: dict) -> dict:
     simulated = {n: {"mean": float(d[:, k].mean()), "max": float(d[:, k].max())}
                  for k, n in enumerate(TAG_NAMES)}
     margin = logs["support_margin"][:, 0]
-    after = t > _SETTLE_STEPS * handles.plant.time_step()
-    inside = float(np.mean(margin[after] > 0.0)) if after.any() else None
+    # The CoP exists where the floor pushes (not in the first instants, before the soles touch).
+    loaded = (t > _SETTLE_STEPS * handles.plant.time_step()) & (logs["normal_force"][:, 0] > 0)
+    inside = float(np.mean(margin[loaded] > 0.0)) if loaded.any() else None
     tau = logs["net_actuation"]
     names = handles.joint_names
     ratios = {n: float(np.max(np.abs(tau[:, k])) / joint(n).torque_peak)
@@ -286,6 +293,18 @@ def metrics(handles, logs: dict) -> dict:
     outside = (qj < lower - 1e-6) | (qj > upper + 1e-6)
     violations = {n: int(outside[:, k].sum()) for k, n in enumerate(names) if outside[:, k].any()}
     worst = max(ratios, key=ratios.get)
+    saturated = {n: int(np.sum(np.abs(tau[:, k]) >= SATURATION * joint(n).torque_peak))
+                 for k, n in enumerate(names)}
+    dyn = dance_dynamics(handles, logs)
+    logs["_dance_dynamics"] = dyn
+    vel_names = [n.removesuffix("_w") for n in dyn["velocity_names"]]
+    rnea = {}
+    for n in names:
+        if "LEG" in n:
+            continue  # RNEA on a floating base puts the contact at the base: legs not exact
+        j = [i for i, m in enumerate(vel_names) if m.endswith(n)][0]
+        rnea[n] = float(np.max(np.abs(dyn["tau_rnea"][:, j])) / joint(n).torque_peak)
+    rnea_worst = max(rnea, key=rnea.get)
     return {
         "choreography": list(motion.names),
         "periods": [{"name": p.name, "mode": p.mode, "clip": p.clip, "window_s": [p.t0, p.t1],
@@ -302,9 +321,17 @@ def metrics(handles, logs: dict) -> dict:
         "retarget_qp_ms_per_frame": motion.retargeting["qp_ms_per_frame"],
         "tracking": motion.tracking,
         "fraction_cop_inside": inside,
+        "samples_without_floor_contact": int(np.sum(logs["normal_force"][:, 0] <= 0)),
         "peak_torque_ratio_per_joint": ratios,
         "peak_torque_ratio_max": ratios[worst],
         "peak_torque_ratio_max_joint": worst,
+        "saturated_samples_per_joint": {n: c for n, c in saturated.items() if c},
+        "rnea_peak_torque_ratio_upper_body": rnea,
+        "rnea_peak_torque_ratio_upper_body_max": rnea[rnea_worst],
+        "rnea_peak_torque_ratio_upper_body_max_joint": rnea_worst,
+        "crba_aba_max_abs_diff": dyn["max_abs_diff"],
+        "crba_aba_max_rel_diff": dyn["max_rel_diff"],
+        "crba_max_abs_error_vs_simulated": dyn["max_abs_error_crba"],
         "joint_limit_violations": int(outside.any(axis=1).sum()),
         "joint_limit_violations_per_joint": violations,
         "fell": handles.monitor.failure is not None,
@@ -314,8 +341,12 @@ def metrics(handles, logs: dict) -> dict:
 def failure(handles, metrics: dict) -> str | None:
     """Torque beyond the manual's peak, a joint beyond its limits, or the CoP leaving the
     support (the fall monitor's failures come first)."""
-    if metrics["peak_torque_ratio_max"] > 1.0:
-        return (f"joint {metrics['peak_torque_ratio_max_joint']} needed "
+    if metrics["rnea_peak_torque_ratio_upper_body_max"] > 1.0:
+        return (f"joint {metrics['rnea_peak_torque_ratio_upper_body_max_joint']} needed "
+                f"{metrics['rnea_peak_torque_ratio_upper_body_max']:.2f} x the manual's peak "
+                "torque (RNEA)")
+    if metrics["peak_torque_ratio_max"] > 1.0 + 1e-9:
+        return (f"joint {metrics['peak_torque_ratio_max_joint']} gave "
                 f"{metrics['peak_torque_ratio_max']:.2f} x the manual's peak torque")
     if metrics["joint_limit_violations"] > 0:
         return (f"joints beyond the manual's limits in {metrics['joint_limit_violations']} "
@@ -328,6 +359,4 @@ def failure(handles, metrics: dict) -> str | None:
 
 def plots(handles, logs: dict, plots_dir) -> list:
     """Fig. 2.18-2.20 on the dance (arm joints, RNEA torques, CRBA vs ABA)."""
-    from hoap_drake.scenarios.dance_figures import dance_figures
-
     return dance_figures(handles, logs, Path(plots_dir))

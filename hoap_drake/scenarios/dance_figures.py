@@ -89,8 +89,7 @@ def dance_figures(handles, logs: dict, plots_dir: Path) -> list[Path]:
     out.append(save_figure_atomic(fig, plots_dir / "dance_arm_angles.png"))
     plt.close(fig)
 
-    dyn = dance_dynamics(handles, logs)
-    logs["dance_dynamics_max_abs_diff"] = np.array(dyn["max_abs_diff"])
+    dyn = logs.pop("_dance_dynamics", None) or dance_dynamics(handles, logs)
     vel_names = [n.removesuffix("_w") for n in dyn["velocity_names"]]
     tau = dyn["tau_rnea"]
     ts = dyn["t"]

@@ -223,6 +223,27 @@ def _feet_at(x, y, yaw, width):
             "L": Footstep("L", x + left[0], y + left[1], yaw)}
 
 
+#: The upper body's trajectory is resampled at this period before smoothing, s.
+RESAMPLE_PERIOD = 0.01
+
+
+def _smooth_upper_body(T, U, P, sigma: float):
+    """The upper body and the targets on a uniform clock, the joint angles smoothed by a
+    Gaussian of `sigma` seconds (no velocity jumps where periods and transitions meet: the
+    controller differentiates its IK twice for the feed-forward torques)."""
+    from scipy.ndimage import gaussian_filter1d
+
+    Tu = np.arange(0.0, T[-1] + 1e-9, RESAMPLE_PERIOD)
+    if Tu[-1] < T[-1] - 1e-9:
+        Tu = np.r_[Tu, T[-1]]
+    Uu = np.stack([np.interp(Tu, T, U[:, j]) for j in range(U.shape[1])], axis=1)
+    Pf = P.reshape(len(T), -1)
+    Pu = np.stack([np.interp(Tu, T, Pf[:, j]) for j in range(Pf.shape[1])], axis=1)
+    if sigma > 0:
+        Uu = gaussian_filter1d(Uu, sigma / RESAMPLE_PERIOD, axis=0, mode="nearest")
+    return Tu, Uu, Pu.reshape(len(Tu), *P.shape[1:])
+
+
 def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
     """The prepared dance of the module docstring; `seed` is the ``dance_tracking`` seed,
     `start` the robot's (x, y, yaw) on the floor."""
@@ -338,6 +359,7 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
     U = np.concatenate(U_all)[keep]
     P = np.concatenate(P_all)[keep]
     T = T[keep]
+    T, U, P = _smooth_upper_body(T, U, P, task.smoothing_time)
     tracking = {}
     for clip_file, tr in tracks.by_clip.items():
         tracking[Path(clip_file).name] = {
