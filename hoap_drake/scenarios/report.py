@@ -1,7 +1,8 @@
 """`report.html`: one self-contained page per run, beside its `summary.json`.
 
 What happened at a glance, readable offline and without the JSON: the scenario and its
-description, success or the failure sentence, the run's times and seed, the metrics as tables
+description, success or the failure sentence (or how far a run cut short by ``--duration``
+got), the run's times and seed, the metrics as tables
 (the scalar ones first, each nested group folded under its name), every plot of the run inline
 (PNG as base64 data), and a relative link to ``recording.html`` when the run recorded one. No
 script, no external file, no network. `write_report` is called by the runner for every run
@@ -30,6 +31,7 @@ h1 { margin-bottom: 0.2em; }
 .status { display: inline-block; padding: 0.3em 0.8em; border-radius: 0.3em; font-weight: bold; }
 .ok { background: #d8f0d8; color: #145214; }
 .failed { background: #f6d5d5; color: #7a1010; }
+.cut { background: #f6ecc8; color: #6a4a00; }
 table { border-collapse: collapse; margin: 0.6em 0 1.2em; }
 td, th { border: 1px solid #ccc; padding: 0.25em 0.7em; text-align: left; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; }
@@ -96,7 +98,13 @@ def report_html(summary: dict, out_dir: Path, description: str = "") -> str:
     `out_dir`."""
     out_dir = Path(out_dir)
     name = str(summary.get("scenario", "run"))
-    if summary.get("success"):
+    if summary.get("success") and summary.get("truncated"):
+        planned = summary.get("planned_duration_s")
+        verdict = summary.get("task_failure_at_stop")
+        status = ('<span class="status cut">stopped early: '
+                  f'{_format(summary.get("sim_time_s"))} of {_format(planned)} s simulated'
+                  f'{"; at the stop: " + html.escape(str(verdict)) if verdict else ""}</span>')
+    elif summary.get("success"):
         status = '<span class="status ok">succeeded</span>'
     else:
         failure = summary.get("failure") or "failed"
