@@ -12,8 +12,8 @@ is X_LM = X_WL^-1 X_WS X_SM, with X_WS the source link's pose, X_SM the source U
 ``<visual><origin>`` and X_WL our link's pose, each computed by a Drake MultibodyPlant from its
 URDF. Several source meshes on one of our links (the forearm: elbow, wrist and hand) are merged.
 The vertices are merged, the triangles decimated by quadric error (Open3D) to `--keep` of
-their number (at least `--min-faces`), and written as OBJ (m, 0.1 mm resolution, no normals:
-Meshcat and the VTK renderer compute smooth ones). docs/meshes.md says more.
+their number (at least `--min-faces`), and written as OBJ (m, 0.1 mm resolution) with smooth
+vertex normals (Drake's VTK renderer, which the room camera uses, refuses an OBJ without them). docs/meshes.md says more.
 """
 
 from __future__ import annotations
@@ -117,8 +117,20 @@ def _write_obj(path: Path, V: np.ndarray, F: np.ndarray, sources: list[str]) -> 
              "README.md here),", f"# meshes {', '.join(sources)}, in this link's frame, m.",
              "# Written by scripts/convert_hoap3_meshes.py."]
     lines += [f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in V]
-    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in F]
+    lines += [f"vn {x:.4f} {y:.4f} {z:.4f}" for x, y, z in _vertex_normals(V, F)]
+    lines += [f"f {a + 1}//{a + 1} {b + 1}//{b + 1} {c + 1}//{c + 1}" for a, b, c in F]
     path.write_text("\n".join(lines) + "\n")
+
+
+def _vertex_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Smooth vertex normals: the area-weighted mean of the faces' normals around each vertex
+    (Drake's VTK renderer needs an OBJ's normals; Meshcat would compute its own)."""
+    n_face = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])  # |n| = 2 area
+    N = np.zeros_like(V, dtype=float)
+    for k in range(3):
+        np.add.at(N, F[:, k], n_face)
+    length = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.where(length > 1e-12, N / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
 
 
 def main(argv=None) -> int:
