@@ -189,6 +189,14 @@ def _field_of(index: int) -> str:
     raise AssertionError(index)
 
 
+def _finite(v) -> bool:
+    """A finite float, an int within float's range."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int beyond 1.8e308
+        return False
+
+
 def read_clip(path) -> Clip:
     """The clip of a JSON motion file (see the module docstring); one-line DataErrors."""
     path = Path(path)
@@ -216,8 +224,10 @@ def read_clip(path) -> Clip:
             raise DataError(f"{path}: frame {k} has {n} values; the format has {FRAME_SIZE} "
                             "(duration, root position 3, root quaternion 4, 12 joints)")
         for i, v in enumerate(f):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise DataError(f"{path}: frame {k}, field {_field_of(i)} = {v!r}; expected a "
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+                shown = repr(v)
+                shown = shown if len(shown) <= 40 else f"{shown[:20]}... ({len(shown)} digits)"
+                raise DataError(f"{path}: frame {k}, field {_field_of(i)} = {shown}; expected a "
                                 "finite number")
     F = np.array(frames, dtype=float)
     durations = F[:, 0]
@@ -240,6 +250,12 @@ def read_clip(path) -> Clip:
                             f"expected a unit quaternion (w, x, y, z) within "
                             f"{QUATERNION_TOLERANCE:g}")
     t = np.r_[0.0, np.cumsum(durations[:-1])]
+    stuck = np.flatnonzero(~np.isfinite(t[1:]) | (np.diff(t) <= 0))
+    if stuck.size:
+        k = int(stuck[0])
+        raise DataError(f"{path}: frame {k}, field duration = {float(durations[k])!r} s; the "
+                        f"frames' times stop increasing there (t = {t[k + 1]!r} s after "
+                        f"{t[k]!r} s): give durations a float can add up")
     rotations = {}
     for name, (i, n) in _OFFSETS.items():
         if name in ("duration", "root_position"):
