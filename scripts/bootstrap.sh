@@ -5,7 +5,8 @@
 #   bash scripts/bootstrap.sh test [pytest arguments]           # the test suite
 #
 # What it does, each step only when needed: installs the system libraries (libusb-1.0-0 for
-# Open3D; python3-venv where Python lacks venv) with apt-get, creates the virtual environment
+# Open3D; python3-venv where Python lacks venv; in test mode, chromium for the browser test)
+# with apt-get, creates the virtual environment
 # .venv in the repository, and installs the package with its test extra into it.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -28,6 +29,11 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
 fi
 if ! "$PYTHON" -c 'import ensurepip, venv' >/dev/null 2>&1; then
   apt_packages+=(python3-venv)
+fi
+# Headless Chromium for the browser test (tests/scenarios/test_browser.py), tests only.
+if [ "$mode" = test ] && ! command -v chromium >/dev/null 2>&1 \
+    && ! command -v chromium-browser >/dev/null 2>&1; then
+  apt_packages+=(chromium)
 fi
 if ((${#apt_packages[@]})); then
   echo "bootstrap: installing system packages: ${apt_packages[*]}"
