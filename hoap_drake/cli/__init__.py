@@ -36,7 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     for module in COMMAND_MODULES:
         importlib.import_module(module).add_subcommands(sub)
+    _global_options_everywhere(parser)
     return parser
+
+
+def _global_options_everywhere(parser: argparse.ArgumentParser) -> None:
+    """``--debug`` accepted after any (sub)command too, e.g. ``hoap-drake run walk --debug``
+    (SUPPRESS as the default, so that a subcommand does not reset what was given before it)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                if not any("--debug" in a.option_strings for a in child._actions):
+                    child.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                                       help="show tracebacks on errors (also before the "
+                                            "command)")
+                _global_options_everywhere(child)
 
 
 class _DrakeNoiseFilter(logging.Filter):

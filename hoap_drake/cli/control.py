@@ -97,7 +97,9 @@ def add_subcommands(subparsers) -> None:
     approx = subparsers.add_parser(
         "fractional-approx", help="rational approximations of s^alpha and their errors")
     approx.add_argument("alpha", type=float, help="order, 0 < |alpha| < 1")
-    approx.add_argument("--method", choices=["all", "oustaloup", "fit", "levy"], default="all")
+    approx.add_argument("--method", choices=["all", "oustaloup", "fit", "levy"], default="all",
+                        help="the approximation: Oustaloup's recursive poles and zeros, a "
+                             "least-squares frequency fit, Levy's method, or all (default)")
     approx.add_argument("--w-lo", type=float, default=0.1, help="band start, rad/s")
     approx.add_argument("--w-hi", type=float, default=1000.0, help="band end, rad/s")
     approx.add_argument("--order", type=int, default=8, help="zero/pole pairs")
@@ -107,10 +109,13 @@ def add_subcommands(subparsers) -> None:
 
     seeds = subparsers.add_parser(
         "fractional-seeds", help="repeat the fractional experiment's tuning over DE seeds")
-    seeds.add_argument("scenario", nargs="?", default="fractional")
-    seeds.add_argument("--seeds", type=int, default=4)
-    seeds.add_argument("--first", type=int, default=0)
-    seeds.add_argument("--out", default="out/fractional_seeds.json")
-    seeds.add_argument("--quiet", action="store_true")
+    seeds.add_argument("scenario", nargs="?", default="fractional",
+                       help="a scenario with task: !FractionalTask (default: fractional)")
+    seeds.add_argument("--seeds", type=int, default=4,
+                       help="how many DE seeds to tune with (default 4)")
+    seeds.add_argument("--first", type=int, default=0, help="the first seed (default 0)")
+    seeds.add_argument("--out", default="out/fractional_seeds.json",
+                       help="the JSON file to write (default out/fractional_seeds.json)")
+    seeds.add_argument("--quiet", action="store_true", help="no progress output")
     seeds.set_defaults(func=_cmd_seeds)
 

@@ -165,14 +165,17 @@ def add_subcommands(subparsers) -> None:
     p = subparsers.add_parser("plan-path", help="plan a COM path (RRT-Connect) through an "
                               "environment file (.xml or .json)")
     p.add_argument("environment", help="an environment file written by a perception run")
-    p.add_argument("--start", nargs=2, type=float, required=True, metavar=("X", "Y"))
-    p.add_argument("--goal", nargs=2, type=float, required=True, metavar=("X", "Y"))
+    p.add_argument("--start", nargs=2, type=float, required=True, metavar=("X", "Y"),
+                   help="where the COM starts, World x y, m")
+    p.add_argument("--goal", nargs=2, type=float, required=True, metavar=("X", "Y"),
+                   help="where the COM ends, World x y, m")
     p.add_argument("--radius", type=_positive("--radius"), default=HOAP3_FOOTPRINT_RADIUS,
                    help=f"the robot's footprint radius, m (default {HOAP3_FOOTPRINT_RADIUS:.4f})")
     p.add_argument("--margin", type=_positive("--margin"), default=0.05,
                    help="safety margin added to the radius, m (default 0.05)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-iterations", type=int, default=5000)
+    p.add_argument("--seed", type=int, default=0, help="RRT-Connect's random seed (default 0)")
+    p.add_argument("--max-iterations", type=int, default=5000,
+                   help="RRT-Connect's iteration budget (default 5000)")
     p.add_argument("--out", help="write the path and its statistics as JSON here")
     p.add_argument("--ompl", action="store_true", help="also plan with OMPL's RRTConnect")
     p.set_defaults(func=_cmd_plan_path)

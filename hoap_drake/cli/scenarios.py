@@ -3,14 +3,22 @@
 - ``run [NAME|PATH] [--out DIR] [--seed N] [--duration S] [--set FIELD=VALUE ...] [--no-record]
   [--no-cache] [--quiet]``: a shipped scenario or a file, overrides type-checked and validated
   like the file; writes the run's outputs (DESIGN.md) and prints one line.
-- ``list``: the shipped scenarios, and which cannot run on this machine and why.
-- ``diagram NAME|PATH [--out-dir DIR]``: the scenario's system diagram (DOT, SVG with GraphViz).
+- ``list``: the shipped scenarios, and which cannot run on this machine and why (each task's
+  ``needs``), aligned and wrapped to the terminal.
+- ``diagram NAME|PATH [--out DIR]``: the scenario's system diagram (DOT, SVG with GraphViz) in
+  ``out/diagrams/`` by default; the DOT is canonical (`canonical_dot`), so the same diagram
+  gives the same file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import re
 import shutil
 import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
@@ -49,47 +57,188 @@ def _cmd_run(args) -> int:
     from hoap_drake.scenarios.runner import RunOptions, run_scenario
     from hoap_drake.scenarios.tasks import task_module
 
-    name, scenario = load_with_overrides(args.scenario, seed=args.seed, duration=args.duration,
-                                         sets=args.set)
-    missing = task_module(scenario.task).needs(scenario)
+    name, scenario = load_with_overrides(args.scenario, seed=args.seed, sets=args.set)
+    module = task_module(scenario.task)
+    stop_at = None
+    if args.duration is not None:
+        try:
+            name, scenario = load_with_overrides(args.scenario, seed=args.seed,
+                                                 duration=args.duration, sets=args.set)
+        except ConfigError:
+            # A robot task that cannot be this short (its plan needs its whole duration) is
+            # cut short instead: the scenario as it is, the simulation stopped early, the
+            # summary saying so. Any other bad duration is the error it was.
+            if module.STANDALONE or not 0 < args.duration < scenario.simulation_duration:
+                raise
+            stop_at = args.duration
+    missing = module.needs(scenario)
     if missing:
         raise ConfigError(f"scenario {name} {missing}")
     out = Path(args.out) if args.out else Path("out") / name
     check_output_dir(out, "--out", replace=True)
-    options = RunOptions(quiet=args.quiet, record=False if args.no_record else None)
+    options = RunOptions(quiet=args.quiet, record=False if args.no_record else None,
+                         stop_at=stop_at)
     if args.no_cache:
         options.cache_dir = None
-    summary = run_scenario(scenario, name, out, quiet=args.quiet, options=options)
-    status = "succeeded" if summary["success"] else f"FAILED: {summary['failure']}"
+    with _progress_lines(name, not args.quiet):
+        summary = run_scenario(scenario, name, out, quiet=args.quiet, options=options)
+    print(run_line(name, summary, out))
+    return 0 if summary["success"] else 1
+
+
+@contextlib.contextmanager
+def _progress_lines(name: str, show: bool):
+    """The runner's phases (``hoap_drake.progress``) as ``NAME: phase ...`` lines on stderr."""
+    logger = logging.getLogger("hoap_drake.progress")
+    if not show:
+        yield
+        return
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter(f"{name}: %(message)s ..."))
+    level, propagate = logger.level, logger.propagate
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+    try:
+        yield
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+        logger.propagate = propagate
+
+
+#: The metrics that state a task's result, in the order the final line gives them: (keys,
+#: format). A run shows those whose keys its summary holds.
+RESULT_METRICS = (
+    (("door_angle_max_deg", "door_angle_final_deg", "door_pass_angle_deg"),
+     "door opened to {:.1f} deg (final {:.1f}, pass {:.1f})"),
+    (("footsteps_within_10mm", "steps_planned"), "{} of {} footsteps within 10 mm"),
+    (("distance_m",), "{:.2f} m travelled"),
+    (("stood_up", "seat_off_time_s"), "stood up {}, seat-off at {:.2f} s"),
+    (("obstacles_found", "obstacles_true"), "{} of {} obstacles found"),
+    (("path_length_m",), "COM path {:.2f} m"),
+    (("cop_margin_min_m",), "CoP margin {:.1f} mm", 1e3),
+)
+
+
+def result_text(metrics: dict) -> str:
+    """The task's result from its metrics (`RESULT_METRICS`), e.g. "door opened to 52.1 deg
+    (final 50.3, pass 49.0); 17 of 17 footsteps within 10 mm"."""
+    parts = []
+    for entry in RESULT_METRICS:
+        keys, text = entry[0], entry[1]
+        scale = entry[2] if len(entry) > 2 else None
+        values = [metrics.get(k) for k in keys]
+        if any(v is None or isinstance(v, (dict, list)) for v in values):
+            continue
+        if scale is not None:
+            values = [v * scale for v in values]
+        try:
+            parts.append(text.format(*values))
+        except (TypeError, ValueError):
+            continue
+    return "; ".join(parts)
+
+
+def run_line(name: str, summary: dict, out: Path) -> str:
+    """The one line a run ends with: the verdict (or that it was cut short), the task's result,
+    the simulated time and the outputs."""
+    if summary.get("truncated"):
+        status = (f"cut short at {summary.get('sim_time_s', 0.0):.2f} s of "
+                  f"{summary['planned_duration_s']:.2f} s (--duration; truncated: true in "
+                  "summary.json)")
+        if not summary["success"]:
+            status += f", and FAILED: {summary['failure']}"
+    else:
+        status = "succeeded" if summary["success"] else f"FAILED: {summary['failure']}"
+    result = result_text(summary.get("metrics", {}))
     timing = ""
     if "sim_time_s" in summary and "realtime_factor" in summary:
         timing = (f"; {summary['sim_time_s']:.2f} s simulated at "
                   f"{summary['realtime_factor']:.2f}x real time")
-    print(f"{name}: {status}{timing}; outputs in {out}/")
-    return 0 if summary["success"] else 1
+    return f"{name}: {status}{'; ' + result if result else ''}{timing}; outputs in {out}/"
 
 
 def _cmd_list(args) -> int:
     from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
     from hoap_drake.scenarios.tasks import task_module
 
-    rows = []
+    rows, reasons = [], {}
     for name, path in shipped_scenarios().items():
         try:
             scenario = load_scenario(path)
             module = task_module(scenario.task)
             description = module.describe(scenario)
             missing = module.needs(scenario)
-            if missing:
-                description = f"(cannot run here: {missing}) {description}"
         except HoapDrakeError as e:
             # Listing goes on; running it reports the same error.
-            description = f"(cannot run here: {e})"
-        rows.append((name, description))
-    width = max((len(n) for n, _ in rows), default=0)
-    for name, description in rows:
-        print(f"{name:{width}s}  {description}")
+            description, missing = "", str(e) or type(e).__name__
+        if missing:
+            reasons.setdefault(missing, []).append(name)
+        rows.append((name, description, missing))
+    width = max((len(n) for n, _, _ in rows), default=0)
+    mark = "[cannot run here] "
+    columns = max(shutil.get_terminal_size((100, 24)).columns, width + 40)
+    for name, description, missing in rows:
+        text = (mark if missing else "") + description
+        lines = textwrap.wrap(text, columns - width - 2) or [""]
+        print(f"{name:{width}s}  {lines[0]}")
+        for line in lines[1:]:
+            print(f"{'':{width}s}  {line}")
+    for reason, names in reasons.items():
+        print()
+        print("\n".join(textwrap.wrap(f"cannot run here: {', '.join(names)}: {reason}", columns,
+                                       subsequent_indent="    ")))
     return 0
+
+
+_DOT_ID = re.compile(r"\bs(\d+)\b")
+_DOT_EDGE = re.compile(r"^\S+ -> \S+")
+
+
+def canonical_dot(dot: str) -> str:
+    """Drake's GraphViz text with its run-dependent parts made canonical: system ids (``s154``,
+    ``cluster301``, ``_301``: counters of the process) renumbered in order of first appearance,
+    and each block of edge lines (in the order of an unordered map) sorted."""
+    systems: dict[str, str] = {}
+
+    def system(m):
+        return "s" + systems.setdefault(m.group(1), str(len(systems)))
+
+    clusters: dict[str, str] = {}
+
+    def cluster(m):
+        return m.group(1) + clusters.setdefault(m.group(2), str(len(clusters)))
+
+    out, edges = [], []
+    for line in dot.splitlines():
+        line = re.sub(r"(cluster|digraph _)(\d+)", cluster, line)
+        if _DOT_EDGE.match(line):
+            edges.append(line)
+            continue
+        if edges:
+            out.extend(sorted(edges))
+            edges = []
+        out.append(line)
+    out.extend(sorted(edges))
+    # Ids in order of first appearance in the canonical (sorted) text, then the edges re-sorted
+    # under the new ids.
+    text = _DOT_ID.sub(system, "\n".join(out))
+    final, edges = [], []
+    for line in text.splitlines():
+        if _DOT_EDGE.match(line):
+            edges.append(line)
+            continue
+        if edges:
+            final.extend(sorted(edges))
+            edges = []
+        final.append(line)
+    final.extend(sorted(edges))
+    return "\n".join(final) + "\n"
+
+
+#: Where `diagram` writes unless --out says otherwise.
+DIAGRAM_DIR = Path("out") / "diagrams"
 
 
 def _cmd_diagram(args) -> int:
@@ -98,13 +247,14 @@ def _cmd_diagram(args) -> int:
     from hoap_drake.scenarios.tasks import task_module
 
     name, scenario = load_with_overrides(args.scenario)
-    out_dir = check_output_dir(args.out_dir, "--out-dir")
+    out_dir = check_output_dir(args.out, "--out")
     module = task_module(scenario.task)
     if module.STANDALONE:
         diagram = module.build_diagram(scenario)
     else:
         diagram = BuildScenarioDiagram(scenario, make_meshcat()).diagram
-    dot = write_text_atomic(out_dir / f"{name}.dot", diagram.GetGraphvizString(max_depth=1))
+    dot = write_text_atomic(out_dir / f"{name}.dot",
+                            canonical_dot(diagram.GetGraphvizString(max_depth=1)))
     print(f"wrote {dot}")
     if shutil.which(DOT):
         svg = out_dir / f"{name}.svg"
@@ -144,7 +294,12 @@ def add_subcommands(sub) -> None:
                      help=f"a shipped scenario name or a .yaml path (default: {MAIN_SCENARIO})")
     run.add_argument("--out", help="output folder (default: out/NAME)")
     run.add_argument("--seed", type=int, help="override the scenario's random_seed")
-    run.add_argument("--duration", type=float, help="override simulation_duration, s")
+    run.add_argument("--duration", type=float,
+                     help="override simulation_duration, s; where the task cannot be that "
+                          "short (a walk's or the door's plan, the stand-up), the run is cut "
+                          "short there instead: exit 0 unless the robot falls, truncated: true "
+                          "in summary.json, the task's verdict at the cut in "
+                          "task_failure_at_stop")
     run.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                      help="override any field, e.g. task.gait.step_length=0.05 (repeatable; "
                           "type-checked like the file)")
@@ -152,12 +307,16 @@ def add_subcommands(sub) -> None:
     run.add_argument("--no-cache", action="store_true",
                      help="recompute the prepare step (identification, learning) instead of "
                           "reusing its cached result")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--quiet", action="store_true",
+                     help="no progress bar and no phase lines (only the final line)")
     run.set_defaults(func=_cmd_run)
 
     sub.add_parser("list", help="list the shipped scenarios").set_defaults(func=_cmd_list)
 
     diagram = sub.add_parser("diagram", help="write a scenario's system diagram (DOT, SVG)")
-    diagram.add_argument("scenario")
-    diagram.add_argument("--out-dir", default="diagrams")
+    diagram.add_argument("scenario", help="a shipped scenario name or a .yaml path")
+    diagram.add_argument("--out", "--out-dir", dest="out", default=str(DIAGRAM_DIR),
+                         help=f"folder for NAME.dot (and NAME.svg with GraphViz; default "
+                              f"{DIAGRAM_DIR}/; the tracked diagrams/ is regenerated with "
+                              "--out diagrams)")
     diagram.set_defaults(func=_cmd_diagram)

@@ -7,7 +7,11 @@ mid-run fails the run with its time) -> outputs: ``recording.html`` (Meshcat `St
 ``report.html`` (`report.write_report`), written into a fresh folder beside `out_dir` that
 replaces it as a whole at the end (`hoap_drake.io.staged_dir`): an interrupted
 or failed run leaves an earlier run's folder as it was. `PROGRESS` says where a run is (its
-phase, the simulated time), for the CLI's line on an interruption.
+phase, the simulated time), for the CLI's line on an interruption, and logs each phase on the
+``hoap_drake.progress`` logger (INFO; the CLI shows it unless ``--quiet``). A run stopped early
+(`RunOptions.stop_at`, the CLI's ``--duration`` shorter than the scenario) is marked
+``truncated: true`` in its summary, with ``planned_duration_s``; its failure is then only the
+fall monitor's, and the task's own verdict at the cut is ``task_failure_at_stop``.
 The metrics are the station's (`metrics.posture_metrics`) and the task's; the failure is the
 monitor's, else the task's. A standalone task (`tasks.TaskModule`) runs itself. No per-task
 branches: everything task-specific is behind the task module's interface.
@@ -16,6 +20,7 @@ branches: everything task-specific is behind the task module's interface.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from pathlib import Path
@@ -57,6 +62,11 @@ class RunProgress:
     phase: str = "starting"
     simulator: Simulator | None = None
 
+    def enter(self, phase: str, detail: str = "") -> None:
+        """Sets the phase and logs it, with `detail` (``hoap_drake.progress``, INFO)."""
+        self.phase = phase
+        _progress_log.info("%s", f"{phase} {detail}" if detail else phase)
+
     def where(self) -> str:
         """``at t = 4.2 s`` while simulating, else ``while PHASE``."""
         if self.simulator is not None:
@@ -66,6 +76,8 @@ class RunProgress:
         return f"while {self.phase}"
 
 
+_progress_log = logging.getLogger("hoap_drake.progress")
+
 #: The progress of the run in this process (one at a time; read by the CLI on Ctrl-C).
 PROGRESS = RunProgress()
 
@@ -73,11 +85,13 @@ PROGRESS = RunProgress()
 @dataclasses.dataclass
 class RunOptions:
     """How a run goes: progress output, the Meshcat recording (None: the scenario's
-    ``record``), the prepare cache folder (None: no cache)."""
+    ``record``), the prepare cache folder (None: no cache), and a time to stop the simulation
+    before ``simulation_duration`` (None: run it all; the run is then marked truncated)."""
 
     quiet: bool = True
     record: bool | None = None
     cache_dir: Path | None = dataclasses.field(default_factory=default_cache_dir)
+    stop_at: float | None = None
 
 
 def prepare_context(options: RunOptions) -> PrepareContext:
@@ -112,12 +126,13 @@ def BuildScenarioDiagram(scenario, meshcat: Meshcat | None = None, *,
 
 
 def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
-             context: PrepareContext | None = None, phase: str = "simulating"):
+             context: PrepareContext | None = None, phase: str = "simulating",
+             stop_at: float | None = None):
     """Prepares, builds and runs the scenario; returns (handles, simulator, wall_time).
 
     With a `meshcat`, the run is recorded into it (`meshcat.StaticHtml()` afterwards); the
     fall monitor's verdict is ``handles.monitor.failure``. `phase` names the simulation in
-    `PROGRESS` while it advances.
+    `PROGRESS` while it advances; `stop_at` ends it before ``simulation_duration``.
     """
     handles = BuildScenarioDiagram(scenario, meshcat, context=context)
     simulator = Simulator(handles.diagram)
@@ -134,10 +149,13 @@ def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
                                set_visualizations_while_recording=False)
     simulator.Initialize()
     duration = scenario.simulation_duration
+    if stop_at is not None:
+        duration = min(duration, stop_at)
     steps = max(1, int(math.ceil(duration / _CHUNK - 1e-9)))
     start = time.perf_counter()
     # Left set if an exception (Ctrl-C) leaves the loop, for the time in the CLI's line.
-    PROGRESS.phase, PROGRESS.simulator = phase, simulator
+    PROGRESS.simulator = simulator
+    PROGRESS.enter(phase, f"{duration:g} s")
     with tqdm(total=steps, desc="simulating", unit="chunk", disable=quiet, leave=False) as bar:
         for k in range(1, steps + 1):
             try:
@@ -179,29 +197,37 @@ def _run_into(scenario, name: str, out_dir: Path, options: RunOptions) -> dict:
     module = task_module(scenario.task)
     context = prepare_context(options)
     if module.STANDALONE:
-        PROGRESS.phase = f"running the {module.NAME} experiment"
+        PROGRESS.enter(f"running the {module.NAME} experiment")
         return module.run(scenario, name, out_dir, context, options)
-    PROGRESS.phase = "preparing and building the diagram"
+    PROGRESS.enter("preparing (learning / identification, cached) and building the diagram")
     do_record = scenario.record if options.record is None else options.record
     meshcat = make_meshcat() if do_record else None
     try:
         handles, simulator, wall = simulate(scenario, meshcat=meshcat, quiet=quiet,
-                                            context=context)
+                                            context=context, stop_at=options.stop_at)
     except RuntimeError as e:
         raise SimulationError(f"scenario {name}: Drake failed during the simulation: "
                               f"{' '.join(str(e).split())}") from e
-    PROGRESS.phase = "writing the outputs"
+    PROGRESS.enter("computing the metrics and plots, writing the outputs")
     root = simulator.get_context()
     logs = metrics_module.collect_logs(handles, root)
     metrics = metrics_module.posture_metrics(handles, logs)
     metrics.update(module.metrics(handles, logs))
-    failure = handles.monitor.failure or module.failure(handles, metrics)
+    truncated = (options.stop_at is not None
+                 and options.stop_at < scenario.simulation_duration - 1e-12)
+    task_failure = module.failure(handles, metrics)
+    failure = handles.monitor.failure or (None if truncated else task_failure)
+    extra = {}
+    if truncated:
+        extra = {"truncated": True, "planned_duration_s": scenario.simulation_duration,
+                 "task_failure_at_stop": task_failure}
     plots_dir = out_dir / "plots"
     plots = metrics_module.posture_plots(handles, logs, plots_dir)
     plots += module.plots(handles, logs, plots_dir)
     summary = run_summary(name, scenario.random_seed, sim_time_s=root.get_time(),
                           wall_time_s=wall, failure=failure, metrics=metrics, plots=plots,
-                          out_dir=out_dir, seeds=derive_seeds(scenario.random_seed).as_dict())
+                          out_dir=out_dir, seeds=derive_seeds(scenario.random_seed).as_dict(),
+                          **extra)
     write_npz_atomic(out_dir / "logs.npz", **logs)
     if meshcat is not None:
         write_text_atomic(out_dir / "recording.html", meshcat.StaticHtml())

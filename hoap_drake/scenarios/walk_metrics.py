@@ -1,9 +1,11 @@
 """Metrics and plots of walk scenarios, from the diagram's logged outputs.
 
 Metrics (SI), besides the posture metrics:
-- ``steps_planned``, ``steps_taken``: a step counts as taken when, half a double support after
-  its touch-down, the swing foot is in contact (more than 5 % of m g) within 10 mm and 0.05 rad
-  of its footstep;
+- ``steps_planned``; ``steps_due``: the steps whose touch-down (plus half a double support)
+  falls inside the logged run (all of them unless the run was cut short); ``steps_taken``: of
+  those, the steps whose swing foot is in contact (more than 5 % of m g) half a double support
+  after its touch-down, wherever it landed; ``footsteps_within_10mm``: of those, the ones within
+  10 mm and 0.05 rad of their footstep (the walk's success needs all of them);
 - ``planned_distance_m``, ``distance_m``, ``distance_ratio``: travel of the midpoint of the
   soles from start to end, planned and measured (projected on the planned travel);
 - ``fraction_cop_inside``: the fraction of logged samples, after t = 0, whose CoP lies inside
@@ -97,7 +99,7 @@ def walk_metrics(handles, stack, logs: dict) -> dict:
     forces = logs["foot_normal_forces"]
     side_index = {"R": 0, "L": 1}
 
-    taken = 0
+    due = taken = within = 0
     ds = plan.gait.double_support_time
     for ph in plan.phases():
         if ph.kind != "single" or ph.swing_to is None:
@@ -111,7 +113,9 @@ def walk_metrics(handles, stack, logs: dict) -> dict:
         close = (np.hypot(p[0] - target.x, p[1] - target.y) < STEP_POSITION_TOLERANCE
                  and abs(np.angle(np.exp(1j * (p[2] - target.yaw)))) < STEP_YAW_TOLERANCE)
         loaded = forces[k, side_index[s]] > CONTACT_LOAD_FRACTION * mg
-        taken += int(close and loaded)
+        due += 1
+        taken += int(loaded)
+        within += int(close and loaded)
 
     start = 0.5 * (np.array([plan.steps[0].x, plan.steps[0].y])
                    + np.array([plan.steps[1].x, plan.steps[1].y]))
@@ -142,7 +146,9 @@ def walk_metrics(handles, stack, logs: dict) -> dict:
     worst = max(ff, key=ff.get)
     return {
         "steps_planned": plan.n_steps,
+        "steps_due": due,
         "steps_taken": taken,
+        "footsteps_within_10mm": within,
         "planned_distance_m": planned_distance,
         "distance_m": distance,
         "distance_ratio": distance / planned_distance if planned_distance > 0 else None,
@@ -164,10 +170,11 @@ MIN_DISTANCE_RATIO = 0.9
 
 def walk_failure(metrics: dict) -> str | None:
     """Why a walk that did not fall still failed, or None."""
-    if metrics["steps_taken"] < metrics["steps_planned"]:
-        return (f"took {metrics['steps_taken']} of {metrics['steps_planned']} steps (a step "
-                f"counts when the foot lands within {STEP_POSITION_TOLERANCE * 1e3:.0f} mm of "
-                "its footstep)")
+    if metrics["footsteps_within_10mm"] < metrics["steps_planned"]:
+        return (f"{metrics['footsteps_within_10mm']} of {metrics['steps_planned']} footsteps "
+                f"landed within {STEP_POSITION_TOLERANCE * 1e3:.0f} mm and "
+                f"{STEP_YAW_TOLERANCE} rad of their target ({metrics['steps_taken']} steps "
+                "taken)")
     ratio = metrics["distance_ratio"]
     if ratio is not None and ratio < MIN_DISTANCE_RATIO:
         return f"travelled {ratio:.0%} of the planned distance (less than {MIN_DISTANCE_RATIO:.0%})"

@@ -35,7 +35,7 @@ def test_walks_twelve_steps_without_falling(straight):
     m = summary["metrics"]
     assert summary["success"], summary["failure"]
     assert m["steps_planned"] == 12
-    assert m["steps_taken"] == 12
+    assert m["steps_taken"] == m["footsteps_within_10mm"] == m["steps_due"] == 12
     assert m["distance_ratio"] >= 0.9
     assert m["planned_distance_m"] == pytest.approx(0.44)
     assert abs(m["heading_drift_rad"]) < 0.05
@@ -82,7 +82,7 @@ def test_walks_a_curved_path(curve):
     summary, logs, _ = curve
     m = summary["metrics"]
     assert summary["success"], summary["failure"]
-    assert m["steps_taken"] == m["steps_planned"] > 12
+    assert m["footsteps_within_10mm"] == m["steps_taken"] == m["steps_planned"] > 12
     assert m["distance_ratio"] >= 0.9
     assert m["fraction_cop_inside"] >= 0.99
     assert abs(m["heading_drift_rad"]) < 0.05
