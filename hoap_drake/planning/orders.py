@@ -206,7 +206,8 @@ def parse_order(text: str) -> Order:
             raise OrderError(f"order {shown!r}: ends too early; expected "
                              f"{_expected(e.expected)} at the end") from None
         word_index = sum(1 for _, c in _tokens(shown) if c <= e.column)
-        raise OrderError(f"order {shown!r}: did not expect '{shown[e.pos_in_stream:][:len(e.token)]}'"
+        word = shown[e.pos_in_stream:e.pos_in_stream + len(e.token)]
+        raise OrderError(f"order {shown!r}: did not expect '{word}'"
                          f" (word {word_index}, column {e.column}); expected "
                          f"{_expected(e.expected)} there") from None
     except UnexpectedInput as e:
