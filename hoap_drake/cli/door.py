@@ -3,6 +3,7 @@
     hoap-drake door demos --out DIR [--seed N]
         write the synthetic door-opening demonstrations (9 participants x 10 trials) to DIR
     hoap-drake door learn [DEMOS_DIR] --out DIR [--config SCENARIO] [--seed N] [--set F=V]
+            [--resume CKPT]
         GMR per behaviour (Binary Merging, BIC for comparison), the behaviour selector, the
         human reward profile, the robot's imitation and innovation, with the task.learning
         section and the seed (derived from random_seed) of a door scenario (default: the
@@ -73,6 +74,7 @@ def _cmd_learn(args) -> int:
     from hoap_drake.scenarios.door import DoorTask, learning_config
 
     out = _out_dir(args)
+    resume = None if args.resume is None else check_output_dir(args.resume, "--resume")
     sets = list(args.set)
     if args.participants is not None:
         sets.append(f"task.learning.demo_participants={int(args.participants)}")
@@ -89,7 +91,7 @@ def _cmd_learn(args) -> int:
     demos_dir = args.demos_dir or scenario.task.demos_dir or None
     t0 = time.perf_counter()
     res = learn_door(None if demos_dir is None else Path(demos_dir).expanduser(), config,
-                     out_dir=out, quiet=args.quiet)
+                     out_dir=out, quiet=args.quiet, checkpoint=resume)
     trajectories = res.trajectories
     plots = out / "plots"
     written = [plot_behaviour_states(trajectories, plots / "fig_4_7.png"),
@@ -170,4 +172,7 @@ def add_subcommands(subparsers) -> None:
     learn.add_argument("--generations", type=int, default=None,
                        help="DE generations of every program (default: the config's)")
     learn.add_argument("--quiet", action="store_true", help="no progress bars")
+    learn.add_argument("--resume", metavar="DIR",
+                       help="keep every DE run's state in DIR (saved each generation) and go "
+                            "on from what an earlier, interrupted run left there")
     learn.set_defaults(func=_cmd_learn)

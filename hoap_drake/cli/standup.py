@@ -2,10 +2,13 @@
 
     hoap-drake standup demos --out DIR [--seed N]
         write the synthetic demonstration set (8 participants x 20 trials, C3D) to DIR
-    hoap-drake standup learn [DEMOS_DIR] --out DIR [--seed N] [--quiet]
+    hoap-drake standup learn [DEMOS_DIR] --out DIR [--seed N] [--quiet] [--resume CKPT]
+            [--executor serial|processes|dask] [--workers N] [--scheduler ADDR]
         human template (RTPM), imitation, innovation, KL and combined variants, hypothesis test,
-        figures; with no DEMOS_DIR the synthetic set is generated first into DIR/demos
-    hoap-drake identify [FOLDER] --out DIR [--seed N] [--quiet]
+        figures; with no DEMOS_DIR the synthetic set is generated first into DIR/demos;
+        --resume keeps every DE run's state in CKPT and goes on from it; the executor simulates
+        each DE population on its workers (the same result whichever)
+    hoap-drake identify [FOLDER] --out DIR [--seed N] [--quiet] [--resume CKPT] [--executor ...]
         identify HOAP-3's 3-link model from the real stand-up recording (default: the shared
         folder, see ``hoap_drake.robot.recording``)
 
@@ -26,6 +29,7 @@ import numpy as np
 
 from hoap_drake.errors import ConfigError, DataError
 from hoap_drake.io import check_output_dir, staged_dir, write_json_atomic, write_npz_atomic
+from hoap_drake.parallel import add_executor_arguments, executor_from_args
 
 __all__ = ["add_subcommands"]
 
@@ -116,6 +120,19 @@ def _is_synthetic(folder: Path) -> bool:
     return False
 
 
+def _add_scale_out_arguments(parser, what: str) -> None:
+    add_executor_arguments(parser, what)
+    parser.add_argument("--resume", metavar="DIR",
+                        help="keep every DE run's state in DIR (saved each generation) and go "
+                             "on from what an earlier, interrupted run left there")
+
+
+def _resume_dir(args) -> Path | None:
+    if getattr(args, "resume", None) is None:
+        return None
+    return check_output_dir(args.resume, "--resume")
+
+
 def _cmd_learn(args) -> int:
     from hoap_drake.learning.demos.demonstrations import load_demonstrations
     from hoap_drake.learning.standup.figures import write_learn_figures
@@ -126,6 +143,7 @@ def _cmd_learn(args) -> int:
     )
 
     out = _out_dir(args)
+    resume = _resume_dir(args)
     t0 = time.perf_counter()
     if args.demos_dir is None:
         demos_dir = out / "demos"
@@ -134,7 +152,9 @@ def _cmd_learn(args) -> int:
         demos_dir = Path(args.demos_dir)
     demos = load_demonstrations(demos_dir)
     config = LearnConfig(seed=int(args.seed), hypothesis_runs=int(args.hypothesis_runs))
-    result = learn_standup(demos, config, progress=not args.quiet)
+    with executor_from_args(args) as executor:
+        result = learn_standup(demos, config, progress=not args.quiet, executor=executor,
+                               checkpoint=resume)
     robot = result.robot
     plots = write_learn_figures(result, demos, out / "plots")
     tpl = result.template
@@ -227,7 +247,10 @@ def _cmd_identify(args) -> int:
     from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM
 
     out = _out_dir(args)
-    res = identify_hoap3(args.folder, seed=int(args.seed), progress=not args.quiet)
+    resume = _resume_dir(args)
+    with executor_from_args(args) as executor:
+        res = identify_hoap3(args.folder, seed=int(args.seed), progress=not args.quiet,
+                             executor=executor, checkpoint=resume)
     plot = write_identification_figure(res, out / "plots")
     summary = {
         "command": "identify",
@@ -284,6 +307,7 @@ def add_subcommands(subparsers) -> None:
     learn.add_argument("--hypothesis-runs", type=int, default=35,
                        help="robot stand-ups for the hypothesis test (default 35; 0 skips it)")
     learn.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_scale_out_arguments(learn, "every DE population's simulations")
     learn.set_defaults(func=_cmd_learn)
 
     identify = subparsers.add_parser(
@@ -293,4 +317,5 @@ def add_subcommands(subparsers) -> None:
     identify.add_argument("--out", required=True, help="output folder")
     identify.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     identify.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_scale_out_arguments(identify, "the DE population's fits")
     identify.set_defaults(func=_cmd_identify)

@@ -12,7 +12,8 @@ from typing import Any, Callable, Iterable, Iterator
 from hoap_drake.errors import ConfigError
 
 __all__ = ["DEFAULT_CONNECT_TIMEOUT_S", "EXECUTOR_KINDS", "DaskExecutor", "Executor",
-           "ProcessExecutor", "SerialExecutor", "make_executor"]
+           "ProcessExecutor", "SerialExecutor", "add_executor_arguments", "executor_from_args",
+           "make_executor"]
 
 #: The executor kinds, as config and CLI spell them.
 EXECUTOR_KINDS = ("serial", "processes", "dask")
@@ -211,3 +212,21 @@ def make_executor(kind: str, workers: int | None = None, scheduler: str | None =
     if kind == "processes":
         return ProcessExecutor(n)
     return DaskExecutor(n, scheduler, connect_timeout)
+
+
+def add_executor_arguments(parser, what: str = "the work") -> None:
+    """``--executor``, ``--workers``, ``--scheduler`` on an argparse parser (one spelling for
+    every command that evaluates many candidates or runs many simulations)."""
+    parser.add_argument("--executor", choices=EXECUTOR_KINDS,
+                        help=f"where to run {what} (default: serial; dask with --scheduler)")
+    parser.add_argument("--workers", type=int,
+                        help="processes (processes, dask's LocalCluster; default: the CPUs)")
+    parser.add_argument("--scheduler", metavar="ADDR",
+                        help="an existing Dask cluster's scheduler, e.g. tcp://HOST:8786")
+
+
+def executor_from_args(args) -> Executor:
+    """The executor `add_executor_arguments`' options name (a context manager)."""
+    scheduler = getattr(args, "scheduler", None)
+    kind = getattr(args, "executor", None) or ("dask" if scheduler else "serial")
+    return make_executor(kind, getattr(args, "workers", None), scheduler)

@@ -86,12 +86,13 @@ def _path_length(path, dims):
 def learn_from_trajectories(trajectories: dict, human_references: dict, config: DoorLearnConfig,
                             *, human_door: DoorGeometry = HUMAN_DOOR,
                             door: DoorGeometry | None = None,
-                            progress: bool = False) -> DoorLearnResult:
+                            progress: bool = False, checkpoint=None) -> DoorLearnResult:
     """The learning core: human trajectories and GMR paths (human units, frame D) in, the
     robot's imitation and innovation out (selector left None).
 
     trajectories: {behaviour: [(t, xi (N, 6), ...), ...]}; human_references: {behaviour:
-    (N, 6) GMR reproduction}."""
+    (N, 6) GMR reproduction}. checkpoint: a folder where every DE run of the searches keeps its
+    state (`search.sequential_search`), resumed from when present."""
     t0 = time.perf_counter()
     config.validate()
     door = robot_door() if door is None else door
@@ -136,8 +137,9 @@ def learn_from_trajectories(trajectories: dict, human_references: dict, config: 
     hp = human_profile(trajectories, human_references, human_door, human_goal,
                        config.reward_settings(1.0), counts, int(config.samples_per_episode))
     H = np.concatenate([hp[b][0] for b in BEHAVIOURS], axis=0)
-    imi = imitate(task, H, seed=int(config.seed), progress=progress)
-    inn = innovate(task, imi, seed=int(config.seed) + 5000, progress=progress)
+    imi = imitate(task, H, seed=int(config.seed), progress=progress, checkpoint=checkpoint)
+    inn = innovate(task, imi, seed=int(config.seed) + 5000, progress=progress,
+                   checkpoint=checkpoint)
     names = [e.behaviour for e in task.episodes]
 
     def means(R):
@@ -199,12 +201,12 @@ def _reproduce(model, trajectories, dims):
 
 
 def learn_door(demos_dir: Path | None, config: DoorLearnConfig, *, out_dir: Path | None = None,
-               quiet: bool = True) -> DoorLearnResult:
+               quiet: bool = True, checkpoint=None) -> DoorLearnResult:
     """Door demonstrations (a folder, or None: the synthetic set, generated in memory and also
     written to out_dir/demos when out_dir is given) -> GMR per behaviour (BM, and BIC for
     comparison), the robot-scaled behaviour selector, the human reward profile, and the robot's
     imitation and innovation. quiet: no progress bars (else: one over the GMM fits, one per
-    search over its episodes)."""
+    search over its episodes). checkpoint: see `learn_from_trajectories`."""
     t0 = time.perf_counter()
     config.validate()
     demos, demos_dir = door_demonstrations(demos_dir, config, out_dir=out_dir)
@@ -237,7 +239,7 @@ def learn_door(demos_dir: Path | None, config: DoorLearnConfig, *, out_dir: Path
             hits += int(np.sum(sel == j))
             total += sel.size
     result = learn_from_trajectories(trajectories, refs, config, human_door=human_door,
-                                     progress=not quiet)
+                                     progress=not quiet, checkpoint=checkpoint)
     result.selector = selector.for_robot(float(config.rho))
     result.info.update({
         "demonstrations": {"folder": None if demos_dir is None else str(demos_dir),

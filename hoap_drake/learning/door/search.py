@@ -11,7 +11,9 @@ Derivations and findings: docs/chapter4.md#sequential-imitation-and-innovation
 
 import dataclasses
 import logging
+import re
 import time
+from pathlib import Path
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
@@ -96,11 +98,20 @@ def _episode_program(task: DoorTask, k, xi0, a0, lo, hi, cost_fn, extra=None, na
 RETRIES = 2
 
 
-def _solve(prog, config, *, pop, gens, x0, description, seed):
+def _checkpoint_folder(checkpoint, description: str, attempt: int):
+    """The subfolder of ``checkpoint`` for one DE run (None: no checkpoint)."""
+    if checkpoint is None:
+        return None
+    slug = re.sub(r"[^A-Za-z0-9]+", "-", description).strip("-").lower()
+    return Path(checkpoint) / (slug + (f"-retry{attempt}" if attempt else ""))
+
+
+def _solve(prog, config, *, pop, gens, x0, description, seed, checkpoint=None):
     for attempt in range(RETRIES + 1):
         opts = DeOptions(seed=int(seed) + 7919 * attempt, population_size=int(pop) << attempt,
                          max_generations=int(gens) << attempt,
-                         x0=None if x0 is None else list(x0), description=description)
+                         x0=None if x0 is None else list(x0), description=description,
+                         checkpoint=_checkpoint_folder(checkpoint, description, attempt))
         try:
             return solve_de(prog, opts)
         except InfeasibleProgramError:
@@ -112,11 +123,13 @@ def _solve(prog, config, *, pop, gens, x0, description, seed):
 
 def global_stage(task: DoorTask, x, cost, extra=None, *, description: str, seed: int,
                  cost_name: str = "task cost",
-                 constraint_name: str = "robot feasibility (task)") -> np.ndarray:
+                 constraint_name: str = "robot feasibility (task)",
+                 checkpoint=None) -> np.ndarray:
     """The global stage of a search: one DE over all decisions in +- ``global_box`` about the
     local answer ``x`` (D,) (in the initial population, so the cost never gets worse), with the
     whole task's constraints and extra(R (S, E, M)) >= 0; cost(R) -> (S,). Returns ``x`` itself
-    when ``global_generations`` is 0."""
+    when ``global_generations`` is 0. ``checkpoint``: a folder for every DE run's state (a
+    subfolder each, `DeOptions.checkpoint`), resumed from when present."""
     c = task.config
     if int(c.global_generations) <= 0:
         return x
@@ -132,14 +145,16 @@ def global_stage(task: DoorTask, x, cost, extra=None, *, description: str, seed:
     add_vectorized_constraint(prog, lambda X: cache(X)["g"], np.zeros(m), np.full(m, np.inf), v,
                               constraint_name)
     res = _solve(prog, c, pop=c.global_population, gens=c.global_generations, x0=x,
-                 description=f"{description}: global", seed=seed + 1000)
+                 description=f"{description}: global", seed=seed + 1000,
+                 checkpoint=checkpoint)
     return res.x
 
 
 def sequential_search(task: DoorTask, cost_local, cost_global, *, progress: bool = False,
                       x_ref=None,
                       box: float | None = None, extra_local=None, extra_global=None,
-                      description: str = "imitation", seed: int = 0) -> np.ndarray:
+                      description: str = "imitation", seed: int = 0,
+                      checkpoint=None) -> np.ndarray:
     """Episode by episode (local), then over the whole task (global), with solve_de.
 
     cost_local(k, r (S, M)) -> (S,); cost_global(R (S, E, M)) -> (S,); x_ref and box: search
@@ -186,10 +201,11 @@ def sequential_search(task: DoorTask, cost_local, cost_global, *, progress: bool
                                     extra_local)
             res = _solve(prog, c, pop=c.de_population, gens=c.de_generations, x0=x0,
                          description=f"{description}: {ep.behaviour} episode {ep.index + 1}",
-                         seed=seed + k)
+                         seed=seed + k, checkpoint=checkpoint)
             x[sl] = res.x
         _, _, xi, alpha = task.run_episode(k, xi, alpha, x[None, sl])
-    return global_stage(task, x, cost_global, extra_global, description=description, seed=seed)
+    return global_stage(task, x, cost_global, extra_global, description=description, seed=seed,
+                        checkpoint=checkpoint)
 
 
 def _flatten(out, extra):
@@ -199,14 +215,15 @@ def _flatten(out, extra):
     return {"r": out["r"], "g": g}
 
 
-def imitate(task: DoorTask, H: np.ndarray, *, seed: int, progress: bool = False) -> SearchResult:
+def imitate(task: DoorTask, H: np.ndarray, *, seed: int, progress: bool = False,
+            checkpoint=None) -> SearchResult:
     """Local generalised KL per episode to the human profile H (E, M), then global J."""
     t0 = time.perf_counter()
     total = H.sum()
     local = lambda k, r: generalised_kl(H[k][None] / total, r / total)
     glob = lambda R: normalised_kl(H.reshape(1, -1), R.reshape(R.shape[0], -1))
     x = sequential_search(task, local, glob, description="imitation", seed=seed,
-                          progress=progress)
+                          progress=progress, checkpoint=checkpoint)
     R = task.rollout(x[None])["r"][0]
     return SearchResult(x, R, R.mean(axis=1), float(glob(R[None])[0]),
                         float(sum(local(k, R[k][None])[0] for k in range(len(R)))),
@@ -235,7 +252,7 @@ def _box_margin(task: DoorTask, k: int, z):
 
 
 def innovate(task: DoorTask, imitation: SearchResult, *, seed: int,
-             progress: bool = False) -> SearchResult:
+             progress: bool = False, checkpoint=None) -> SearchResult:
     """Maximise J' (eq. 4.9) about the imitation, each episode's mean >= the imitation's
     (eq. 4.10): a local stage episode by episode, then ``global_stage``. See
     docs/chapter4.md#innovation-local-and-global-stages."""
@@ -310,7 +327,7 @@ def innovate(task: DoorTask, imitation: SearchResult, *, seed: int,
                                   v, "robot feasibility and eq. 4.10")
         res = _solve(prog, c, pop=c.de_population, gens=c.de_generations, x0=np.zeros(n),
                      description=f"innovation: {ep.behaviour} episode {ep.index + 1}",
-                     seed=seed + k)
+                     seed=seed + k, checkpoint=checkpoint)
         out = run(res.x[None])
         V[k], A[k] = out["via"][0], out["alpha"][0]
         xi, a = V[k], A[k]
@@ -331,7 +348,8 @@ def innovate(task: DoorTask, imitation: SearchResult, *, seed: int,
     local_index = float(jprime(local_R[None])[0])
     x = global_stage(task, x, lambda R: -jprime(R), lambda R: R.mean(axis=2) - mu[None, :],
                      description="innovation", seed=seed, cost_name="innovation J' (task)",
-                     constraint_name="robot feasibility and eq. 4.10 (task)")
+                     constraint_name="robot feasibility and eq. 4.10 (task)",
+                     checkpoint=checkpoint)
     R = task.rollout(x[None])["r"][0]
     return SearchResult(x, R, R.mean(axis=1), float(jprime(R[None])[0]), local_index,
                         time.perf_counter() - t0)

@@ -111,9 +111,25 @@ def zmp_fit(lengths, masses, q, qd, qdd, zmp_measured):
     return np.abs(zmp - zmp_measured[None]).mean(axis=1), np.abs(tau).max(axis=1), zmp
 
 
+def _fit_rows(data, X):
+    """A worker's share of a population: ``(mae, peak)`` of the rows ``X`` (S, 6)."""
+    mae, peak, _ = zmp_fit(X[:, :3], X[:, 3:], *data)
+    return mae, peak
+
+
+def _data(data):
+    return data
+
+
 def identification_program(q, qd, qdd, zmp_measured, *, torque_limit: float = 9.0,
-                           bounds=IDENTIFICATION_BOUNDS):
-    """The identification as a ``MathematicalProgram``: ``(prog, x)`` with ``x = (l, m)``."""
+                           bounds=IDENTIFICATION_BOUNDS, executor=None):
+    """The identification as a ``MathematicalProgram``: ``(prog, x)`` with ``x = (l, m)``.
+    ``executor`` (`hoap_drake.parallel`): a population's rows are fitted on its workers (the
+    arrays sent with each chunk; the same numbers as here)."""
+    from hoap_drake.parallel.population import map_rows, spec_key
+
+    data = tuple(np.asarray(a, dtype=float) for a in (q, qd, qdd, zmp_measured))
+    data_key = spec_key(data)
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(6, "lm")
     prog.AddBoundingBoxConstraint(bounds[0], bounds[1], x)
@@ -123,8 +139,7 @@ def identification_program(q, qd, qdd, zmp_measured, *, torque_limit: float = 9.
         key = X.tobytes()
         if key not in cache:
             cache.clear()
-            mae, peak, _ = zmp_fit(X[:, :3], X[:, 3:], q, qd, qdd, zmp_measured)
-            cache[key] = (mae, peak)
+            cache[key] = map_rows(executor, _data, data, _fit_rows, X, key=data_key)
         return cache[key]
 
     add_vectorized_cost(prog, lambda X: fit(X)[0], x, "ZMP mean absolute error (m)")
@@ -135,30 +150,36 @@ def identification_program(q, qd, qdd, zmp_measured, *, torque_limit: float = 9.
 
 def identify_hoap3(folder=None, *, seed: int = 0, population_size: int = 15,
                    max_generations: int = 300, torque_limit: float = 9.0,
-                   progress: bool = False) -> IdentificationResult:
+                   progress: bool = False, executor=None,
+                   checkpoint=None) -> IdentificationResult:
     """Identify the 3-link model from the recording in ``folder`` (see the module docstring)."""
     rec = load_hoap3_standup(folder)
     return identify_chain(rec.t, rec.q, rec.zmp_measured, seed=seed,
                           population_size=population_size, max_generations=max_generations,
-                          torque_limit=torque_limit, progress=progress)
+                          torque_limit=torque_limit, progress=progress, executor=executor,
+                          checkpoint=checkpoint)
 
 
 def identify_chain(t, q_abs, zmp_measured, *, seed: int = 0, population_size: int = 15,
                    max_generations: int = 300, torque_limit: float = 9.0,
-                   progress: bool = False) -> IdentificationResult:
+                   progress: bool = False, executor=None,
+                   checkpoint=None) -> IdentificationResult:
     """Identify the 3-link model of any sampled stand-up: absolute link angles ``q_abs``
     (K, 3) rad at times ``t`` (K,) s, and the measured sagittal ZMP (K,) m from the ankle (the
-    real recording's, or a simulated robot's CoP). Derivatives by ``smooth_derivatives``."""
+    real recording's, or a simulated robot's CoP). Derivatives by ``smooth_derivatives``.
+    ``executor``: see `identification_program`; ``checkpoint``: a folder for the DE's state
+    (`DeOptions.checkpoint`: saved every generation, resumed from)."""
     if torque_limit <= 0:
         raise ConfigError(f"torque_limit must be positive, got {torque_limit}")
     start = time.perf_counter()
     zmp_measured = np.asarray(zmp_measured, dtype=float)
     q, qd, qdd = smooth_derivatives(t, q_abs)
-    prog, x = identification_program(q, qd, qdd, zmp_measured, torque_limit=torque_limit)
+    prog, x = identification_program(q, qd, qdd, zmp_measured, torque_limit=torque_limit,
+                                     executor=executor)
     res = solve_de(prog, DeOptions(seed=seed, population_size=population_size,
                                    max_generations=max_generations, mutation=0.8,
                                    recombination=0.8, strategy="best1exp", progress=progress,
-                                   description="identification"))
+                                   description="identification", checkpoint=checkpoint))
     lengths, raw = res.x[:3], res.x[3:]
     _, peak, _ = zmp_fit(lengths, raw, q, qd, qdd, zmp_measured)
     masses = raw * (torque_limit / float(peak.max()))

@@ -187,15 +187,20 @@ class StandupEvaluator:
     q_des, tau, zmp, r, r_zmp, r_tau`` (the motion on ``robot.params``), the constraint values
     ``zmp_min, zmp_max`` (after seat-off), ``tau_max`` ``(S, 3)`` (after seat-off),
     ``joint_min, joint_max`` ``(S, 4)``, each the worst case over ``robot.models``.
+    ``executor`` (`hoap_drake.parallel`): simulate a population's rows in chunks on its
+    workers, each building its own evaluator once from ``(robot, spec)``; the answers are the
+    same bit for bit (each row's simulation is independent of the batch).
     """
 
-    def __init__(self, robot: RobotStandup = RobotStandup(), spec: RewardSpec | None = None):
+    def __init__(self, robot: RobotStandup = RobotStandup(), spec: RewardSpec | None = None,
+                 *, executor=None):
         self.robot = robot
         self.spec = spec or robot.reward_spec()
+        self.executor = executor
         self.t = robot.timing.sample_times
         self.k0 = int(np.searchsorted(self.t, robot.constraint_start - 1e-12))
         self._A, self._lo, self._hi = robot_joint_limits()
-        self._cache = RowCache(self._evaluate)
+        self._cache = RowCache(self._evaluate if executor is None else self._evaluate_on_workers)
 
     @property
     def cache(self) -> RowCache:
@@ -240,6 +245,12 @@ class StandupEvaluator:
         out["r"] = np.where(bad[:, None], 0.0, out["r"])
         return out
 
+    def _evaluate_on_workers(self, Q):
+        from hoap_drake.parallel.population import map_rows
+
+        return map_rows(self.executor, _worker_evaluator, (self.robot, self.spec),
+                        _evaluate_rows, Q)
+
     def evaluate(self, Q) -> dict:
         """Simulate and score via points ``Q`` ``(S, 3)`` or ``(3,)`` (cached)."""
         return self._cache(np.atleast_2d(np.asarray(Q, dtype=float)))
@@ -249,6 +260,15 @@ class StandupEvaluator:
         out = self.evaluate(q_via)
         m_tau = out["tau"][0]
         return reward_profile(self.spec, self.t, out["zmp"][0], m_tau)
+
+
+def _worker_evaluator(spec) -> StandupEvaluator:
+    """A worker's evaluator of ``(robot, reward spec)`` (built once per worker)."""
+    return StandupEvaluator(*spec)
+
+
+def _evaluate_rows(evaluator: StandupEvaluator, Q) -> dict:
+    return evaluator._evaluate(Q)
 
 
 def _add_via_limits(prog, x, offset: np.ndarray, lo_box, hi_box):

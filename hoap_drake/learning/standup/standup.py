@@ -166,16 +166,21 @@ def _solution(name, evaluator, q_via, res, wall, delta=None, refine=None) -> Sol
                     wall_time_s=wall, refine=refine, delta=delta)
 
 
-def _options(budget, seed, name, progress, x0=None):
+def _options(budget, seed, name, progress, x0=None, checkpoint=None, folder=None):
+    """DE options; ``checkpoint`` (a folder) gets the run's state in its subfolder ``folder``."""
     return DeOptions(seed=int(seed), population_size=int(budget[0]),
-                     max_generations=int(budget[1]), x0=x0, progress=progress, description=name)
+                     max_generations=int(budget[1]), x0=x0, progress=progress, description=name,
+                     checkpoint=None if checkpoint is None else Path(checkpoint) / folder)
 
 
 def solve_imitation(evaluator: StandupEvaluator, T, *, budget=(24, 35), seed: int = 0,
-                    refine: bool = False, progress: bool = False, x0=None) -> Solution:
+                    refine: bool = False, progress: bool = False, x0=None,
+                    checkpoint=None, checkpoint_name: str = "imitation") -> Solution:
     """Imitation (eq. 3.14) by DE, optionally refined by SNOPT (kept only if it helps).
 
     ``x0``: a via point to put in the initial population (it must lie in the search box).
+    ``checkpoint``: a folder; the DE's state is saved in its ``checkpoint_name`` subfolder
+    every generation and a run resumes from it (`DeOptions.checkpoint`).
     """
     prog, _ = imitation_program(evaluator, T)
     if x0 is not None:
@@ -183,7 +188,8 @@ def solve_imitation(evaluator: StandupEvaluator, T, *, budget=(24, 35), seed: in
         lo, hi = program_bounds(prog)
         x0 = np.clip(np.asarray(x0, dtype=float), lo, hi)
     t0 = time.perf_counter()
-    res = solve_de(prog, _options(budget, seed, "imitation (eq. 3.14)", progress, x0=x0))
+    res = solve_de(prog, _options(budget, seed, "imitation (eq. 3.14)", progress, x0=x0,
+                                  checkpoint=checkpoint, folder=checkpoint_name))
     q_via = res.x
     info = None
     if refine:
@@ -200,13 +206,14 @@ def solve_imitation(evaluator: StandupEvaluator, T, *, budget=(24, 35), seed: in
 
 def solve_innovation(evaluator: StandupEvaluator, imitation: Solution, *, budget=(24, 30),
                      seed: int = 0, mu: float = DEFAULT_MU, max_delta: float = DEFAULT_MAX_DELTA,
-                     progress: bool = False) -> Solution:
-    """Innovation (eq. 3.16) by DE over the via point's perturbation."""
+                     progress: bool = False, checkpoint=None) -> Solution:
+    """Innovation (eq. 3.16) by DE over the via point's perturbation (``checkpoint``: as
+    `solve_imitation`'s, subfolder ``innovation``)."""
     prog, _ = innovation_program(evaluator, imitation.q_via, imitation.motion["r"], mu=mu,
                                  max_delta=max_delta)
     t0 = time.perf_counter()
     res = solve_de(prog, _options(budget, seed, "innovation (eq. 3.16)", progress,
-                                  x0=np.zeros(3)))
+                                  x0=np.zeros(3), checkpoint=checkpoint, folder="innovation"))
     return _solution("innovation", evaluator, imitation.q_via + res.x, res,
                      time.perf_counter() - t0, delta=res.x)
 
@@ -223,11 +230,13 @@ def _perturbed_posture(rng, nominal, spread, where):
 
 def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int = 35,
                     budget=(16, 15), seed: int = 0, spread_deg: float = 4.0,
-                    progress: bool = False, x0=None) -> HypothesisResult:
+                    progress: bool = False, x0=None, executor=None,
+                    checkpoint=None) -> HypothesisResult:
     """Thesis 3.5.4 (see the module docstring). Each run's DE starts with ``x0`` (the nominal
     imitation's via point, when given) in its population. Runs that find no feasible
     trajectory are listed in ``failures`` and replaced by new postures (at most ``2 runs``
-    attempts)."""
+    attempts). ``executor`` simulates each population on its workers; ``checkpoint``: each
+    attempt's DE state in the subfolder ``hypothesis-NN``."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(int(seed) + 1)
     profiles, postures, failures = [], [], []
@@ -241,10 +250,11 @@ def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int =
         seated = _perturbed_posture(rng, robot.q_seated, spread_deg, "seated posture")
         standing = _perturbed_posture(rng, robot.q_standing, spread_deg, "standing posture")
         variant = dataclasses.replace(robot, q_seated=tuple(seated), q_standing=tuple(standing))
-        evaluator = StandupEvaluator(variant)
+        evaluator = StandupEvaluator(variant, executor=executor)
         try:
             sol = solve_imitation(evaluator, template.T_poly, budget=budget,
-                                  seed=int(rng.integers(2**31)), x0=x0)
+                                  seed=int(rng.integers(2**31)), x0=x0, checkpoint=checkpoint,
+                                  checkpoint_name=f"hypothesis-{attempts:02d}")
         except InfeasibleProgramError as exc:
             failures.append(str(exc))
             continue
@@ -276,8 +286,14 @@ def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int =
 
 
 def learn_standup(demos: DemonstrationSet | HumanTemplate, config: LearnConfig = LearnConfig(),
-                  robot: RobotStandup | None = None, *, progress: bool = False) -> LearnResult:
-    """Run chapter 3 on a demonstration set (or a ready template); see the module docstring."""
+                  robot: RobotStandup | None = None, *, progress: bool = False,
+                  executor=None, checkpoint=None) -> LearnResult:
+    """Run chapter 3 on a demonstration set (or a ready template); see the module docstring.
+
+    ``executor`` (`hoap_drake.parallel`): every DE population is simulated on its workers (the
+    result does not depend on it). ``checkpoint``: a folder where every DE run saves its state
+    each generation (a subfolder per run); a run that finds its state there resumes from it and
+    the result equals the uninterrupted learning's."""
     robot = robot or RobotStandup()
     if abs(robot.timing.sample_period - 1.0 / DEFAULT_RTPM_RATE_HZ) > 1e-12:
         raise ConfigError(
@@ -289,24 +305,28 @@ def learn_standup(demos: DemonstrationSet | HumanTemplate, config: LearnConfig =
     template = demos if isinstance(demos, HumanTemplate) else human_template(
         demos, n_bins=config.n_bins, method=config.normalisation, reading=config.reading)
     timings["template_s"] = time.perf_counter() - t0
-    evaluator = StandupEvaluator(robot, robot.reward_spec(reading=config.reading))
+    evaluator = StandupEvaluator(robot, robot.reward_spec(reading=config.reading),
+                                 executor=executor)
     imitation = solve_imitation(evaluator, template.T_poly, budget=config.imitation_de,
-                                seed=config.seed, refine=config.refine, progress=progress)
+                                seed=config.seed, refine=config.refine, progress=progress,
+                                checkpoint=checkpoint)
     timings["imitation_s"] = imitation.wall_time_s
     innovation = solve_innovation(evaluator, imitation, budget=config.innovation_de,
                                   seed=config.seed, mu=config.mu, max_delta=config.max_delta,
-                                  progress=progress)
+                                  progress=progress, checkpoint=checkpoint)
     timings["innovation_s"] = innovation.wall_time_s
     kl = combined = None
     if config.variants:
         t1 = time.perf_counter()
         prog, _ = kl_program(evaluator, template.t, template.mean_reward_profile("poly"))
-        res = solve_de(prog, _options(config.variants_de, config.seed, "KL (eq. 3.1)", progress))
+        res = solve_de(prog, _options(config.variants_de, config.seed, "KL (eq. 3.1)", progress,
+                                      checkpoint=checkpoint, folder="kl"))
         kl = _solution("kl", evaluator, res.x, res, time.perf_counter() - t1)
         t1 = time.perf_counter()
         prog, _ = combined_program(evaluator, template.T_poly, rho=config.rho)
         res = solve_de(prog, _options(config.variants_de, config.seed,
-                                      f"combined rho={config.rho:g} (eq. 3.18)", progress))
+                                      f"combined rho={config.rho:g} (eq. 3.18)", progress,
+                                      checkpoint=checkpoint, folder="combined"))
         combined = _solution("combined", evaluator, res.x, res, time.perf_counter() - t1)
         timings["variants_s"] = time.perf_counter() - t1 + kl.wall_time_s
     predicted = predict_reward(template.T_poly, imitation.motion["r"])
@@ -315,7 +335,7 @@ def learn_standup(demos: DemonstrationSet | HumanTemplate, config: LearnConfig =
         hyp = hypothesis_test(template, robot, runs=config.hypothesis_runs,
                               budget=config.hypothesis_de, seed=config.seed,
                               spread_deg=config.posture_spread_deg, progress=progress,
-                              x0=imitation.q_via)
+                              x0=imitation.q_via, executor=executor, checkpoint=checkpoint)
         timings["hypothesis_s"] = hyp.wall_time_s
     return LearnResult(template=template, robot=robot, imitation=imitation,
                        innovation=innovation, kl=kl, combined=combined, predicted=predicted,
