@@ -291,3 +291,18 @@ def test_the_search_takes_the_cheapest_way():
     assert walk == pytest.approx(Pose2(0.05, 0, 0).distance(w.get("door").approach) / 0.05)
     assert plan_order("walk to the chair", w, "door_open").names() == ("walk_to(chair)",)
     assert isinstance(w, World)
+
+
+def test_a_perceived_environment_gives_the_same_places(shipped, scene):
+    """The places come from the scene and the door plan, the obstacles from what the camera
+    saw: one rendered frame of the shipped room (the `shipped` fixture)."""
+    from hoap_drake.scenarios.order_world import perceived_world, scene_world
+
+    scenario, perceived, _ = shipped
+    world = scene_world(scenario, environment=perceived, name="perception")
+    assert world.environment is perceived and "perceived environment" in world.source
+    for name in ("door", "chair"):
+        assert world.get(name) == scene.get(name)
+    assert plan_order("open the door", world).skills == plan_order("open the door", scene).skills
+    with pytest.raises(ConfigError, match="has no perceived environment"):
+        perceived_world(load_scenario(SIMS_DIR / "door.yaml"), "door")
