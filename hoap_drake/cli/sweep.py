@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.io import check_output_dir
 
 __all__ = ["SweepTask", "parse_grid", "grid_points", "run_point", "flatten", "sweep"]
 
@@ -254,6 +255,7 @@ def sweep(scenario: str, grid_texts, *, out=None, resume=None, executor=None, wo
         raise ConfigError(f"--out {out} and --resume {resume}: give one folder")
     name, _ = resolve_scenario(scenario)
     out = Path(resume if resume is not None else (out or Path("out") / f"sweep_{name}"))
+    check_output_dir(out, "--resume" if resume is not None else "--out")
     rows = _resume_rows(out, name, grid) if resume is not None else {}
     if resume is None and (out / "sweep.json").exists():
         raise ConfigError(f"--out {out} already holds a sweep: --resume {out} to continue it, "
@@ -264,13 +266,15 @@ def sweep(scenario: str, grid_texts, *, out=None, resume=None, executor=None, wo
     header = _header(name, grid, kind)
     tasks = [SweepTask(source, tuple(point), i, str((out / "runs" / f"{i:04d}").resolve()))
              for i, point in enumerate(points) if i not in rows]
-    out.mkdir(parents=True, exist_ok=True)
-    _write(out, header, rows)
     errors = 0
     start = time.perf_counter()
-    if tasks:
-        with contextlib.ExitStack() as stack:
-            ex = given or stack.enter_context(make_executor(kind, workers, scheduler))
+    with contextlib.ExitStack() as stack:
+        # The executor first: a scheduler that does not answer leaves nothing written.
+        ex = given or (stack.enter_context(make_executor(kind, workers, scheduler)) if tasks
+                       else None)
+        out.mkdir(parents=True, exist_ok=True)
+        _write(out, header, rows)
+        if tasks:
             bar = stack.enter_context(tqdm(total=len(tasks), desc=f"sweep {name}",
                                            disable=quiet, leave=False))
             for j, result in ex.submit_all(run_point, tasks):
@@ -357,18 +361,14 @@ def _cmd_sweep(args) -> int:
 
 
 def add_subcommands(sub) -> None:
-    from hoap_drake.parallel import EXECUTOR_KINDS
+    from hoap_drake.parallel import add_executor_arguments
 
     p = sub.add_parser("sweep", help="run a scenario over a grid of overrides")
     p.add_argument("scenario", help="a shipped scenario name or a .yaml path")
     p.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2,...",
                    help="one override with several values (repeatable; the sweep is their "
                         "product; A:B for the integers A..B-1)")
-    p.add_argument("--executor", choices=EXECUTOR_KINDS,
-                   help="where the runs go (default: serial; dask with --scheduler)")
-    p.add_argument("--workers", type=int, help="processes (processes, dask's LocalCluster)")
-    p.add_argument("--scheduler", metavar="ADDR",
-                   help="an existing Dask cluster's scheduler, e.g. tcp://HOST:8786")
+    add_executor_arguments(p, "the runs")
     p.add_argument("--out", help="output folder (default: out/sweep_NAME)")
     p.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR")
     p.add_argument("--metric", help="a metric to plot beside the success (flattened name)")

@@ -5,6 +5,7 @@ times), resume, a task that raises, bad grids and bad resume folders (one line, 
 import argparse
 import csv
 import json
+import time
 
 import pytest
 
@@ -154,3 +155,24 @@ def test_grid_parsing():
         ["a=1", "b=x"], ["a=1", "b=y"], ["a=2", "b=x"], ["a=2", "b=y"]]
     assert sweep_cli.flatten({"a": {"b": 1}, "c": [2, {"d": None}]}) == {
         "a.b": 1, "c.0": 2, "c.1.d": None}
+
+
+def test_an_unreachable_scheduler_is_one_line_within_seconds(tmp_path, capsys):
+    from hoap_drake.cli import main
+
+    out = tmp_path / "nowhere"
+    start = time.perf_counter()
+    assert main(["sweep", "standing", "--grid", "random_seed=0,1", "--scheduler",
+                 "tcp://127.0.0.1:9", "--out", str(out)]) == 2
+    assert time.perf_counter() - start < 15.0
+    err = capsys.readouterr().err.strip()
+    assert "no scheduler answered at tcp://127.0.0.1:9" in err and "\n" not in err, err
+    assert not out.exists()   # nothing written: the same --out works once a scheduler is up
+
+
+def test_an_output_folder_that_is_a_file_is_one_line(tmp_path):
+    bad = tmp_path / "file"
+    bad.write_text("x")
+    with pytest.raises(ConfigError, match="--out .*not a folder") as e:
+        sweep_cli.sweep("standing", ["random_seed=0,1"], out=bad)
+    assert "\n" not in str(e.value)
