@@ -123,7 +123,7 @@ def build(station: Station, scenario, prepared) -> WalkHandles:
     ``positions_desired`` (the controller's), ``com_state``, ``zmp_reference``, ``zmp_planned``
     (the planner's, describing the next sample; see `ZmpPreviewPlanner`); with the sensors,
     the estimator's ``com_estimate``, ``com_velocity_estimate``, ``zmp_measured``; with the
-    stabiliser, its ``zmp_desired``, ``dcm_error``, ``com_offset``."""
+    stabiliser, its ``zmp_desired``, ``dcm_error``, ``com_offset``, ``footstep_shifts``."""
     w = scenario.task
     builder, plant, model = station.builder, station.plant, station.model
     stack = add_walking_stack(station, scenario, walk_plan(scenario), w.planner, w.stabiliser)
@@ -170,7 +170,7 @@ def feedback_log_ports(stack: WalkingStack) -> dict:
                   for name in ("com_estimate", "com_velocity_estimate", "zmp_measured")}
     if stack.stabiliser is not None:
         ports |= {name: stack.stabiliser.GetOutputPort(name)
-                  for name in ("zmp_desired", "dcm_error", "com_offset")}
+                  for name in ("zmp_desired", "dcm_error", "com_offset", "footstep_shifts")}
     return ports
 
 

@@ -50,6 +50,7 @@ class WalkingController(LeafSystem):
         - com_state
         - com_jerk
         - upper_body_positions (optional)
+        - footstep_shifts (optional)
         output_ports:
         - desired_state
         - feedforward_torque
@@ -76,10 +77,13 @@ class WalkingController(LeafSystem):
       zc: the COM height, m.
       upper_body: joint angles of the arms, head and waist (default: the `standing` posture).
       upper_body_input: declare the ``upper_body_positions`` input (then it must be connected).
+      shift_input: declare the ``footstep_shifts`` input (2 N: each footstep's shift, m, from
+        the stabiliser's step adjustment): the feet re-planned from the shifted footsteps, the
+        swinging foot blended into its new path by touch-down.
     """
 
     def __init__(self, plan: FootstepPlan, T: float, zc: float, upper_body=None, *,
-                 upper_body_input: bool = False):
+                 upper_body_input: bool = False, shift_input: bool = False):
         super().__init__()
         self._T = T
         self._zc = zc
@@ -88,8 +92,10 @@ class WalkingController(LeafSystem):
         self._ik = WholeBodyIK(self._plant, self._model,
                                upper_body=upper_body if upper_body is not None else posture("standing"))
         self._id = SupportInverseDynamics(self._plant, self._model)
+        self._plan = plan
         self._feet = foot_trajectories(plan, T)
         self._t_ref, self._zmp_ref = zmp_reference(plan, T)
+        self._shifts = None
         self._K = len(self._t_ref)
         joints = actuated_joints(self._plant, self._model)
         self._q_joint = np.array([j.position_start() for j in joints])
@@ -114,6 +120,10 @@ class WalkingController(LeafSystem):
         self._com_jerk = self.DeclareVectorInputPort("com_jerk", 2)
         self._upper = (self.DeclareVectorInputPort("upper_body_positions", NJ)
                        if upper_body_input else None)
+        self._shift_in = None
+        if shift_input:
+            self._shift_in = self.DeclareVectorInputPort("footstep_shifts", 2 * len(plan.steps))
+            self.DeclareInitializationPublishEvent(self._reset_shifts)
         self.DeclarePeriodicDiscreteUpdateEvent(T, 0.0, self._update)
         self.DeclareVectorOutputPort("desired_state", 2 * NJ, self._calc_desired_state,
                                      prerequisites_of_calc={self.time_ticket(),
@@ -142,9 +152,45 @@ class WalkingController(LeafSystem):
         self._plant.SetPositions(self._context, q)
         return self._plant.MapQDotToVelocity(self._context, qdot)
 
+    def _reset_shifts(self, context):
+        self._feet = foot_trajectories(self._plan, self._T)
+        self._zmp_ref = zmp_reference(self._plan, self._T)[1]
+        self._shifts = None
+        return EventStatus.Succeeded()
+
+    def _replan(self, context, k: int):
+        """Re-plans the feet (and the load split's ZMP reference) from shifted footsteps; the
+        foot in the air blends from its current path into the new one by touch-down."""
+        shifts = self._shift_in.Eval(context)
+        if self._shifts is not None and np.array_equal(shifts, self._shifts):
+            return
+        self._shifts = shifts.copy()
+        if not np.any(shifts):
+            return
+        from hoap_drake.walking.stabiliser import shifted_plan
+
+        plan = shifted_plan(self._plan, shifts)
+        new = foot_trajectories(plan, self._T)
+        self._zmp_ref = zmp_reference(plan, self._T)[1]
+        k0 = int(np.clip(k + 1, 0, self._K - 1))
+        for side, old in self._feet.items():
+            tr = new[side]
+            if not old.in_contact[k0]:
+                landed = np.flatnonzero(tr.in_contact[k0:])
+                k1 = k0 + (int(landed[0]) if landed.size else self._K - 1 - k0)
+                if k1 > k0:
+                    tau = (np.arange(k0, k1 + 1) - k0) / (k1 - k0)
+                    r = (tau * tau * (3 - 2 * tau))[:, None]
+                    seg = slice(k0, k1 + 1)
+                    tr.p[seg, :2] = old.p[seg, :2] + r * (tr.p[seg, :2] - old.p[seg, :2])
+            tr.p[:k0] = old.p[:k0]
+            self._feet[side] = tr
+
     def _update(self, context, discrete_state):
         T = self._T
         k = int(round(context.get_time() / T))
+        if self._shift_in is not None:
+            self._replan(context, k)
         x = discrete_state.get_vector(0).CopyToVector()
         s = self._com_state.Eval(context)
         j = self._com_jerk.Eval(context)
@@ -196,9 +242,11 @@ class WalkingController(LeafSystem):
 
 def AddWalkingController(builder, plan: FootstepPlan, T: float, zc: float, *,
                          name: str = "hoap3.walking_controller", upper_body=None,
-                         upper_body_input: bool = False) -> WalkingController:
+                         upper_body_input: bool = False,
+                         shift_input: bool = False) -> WalkingController:
     """Adds a WalkingController to `builder` (connect its ports yourself)."""
     system = builder.AddSystem(WalkingController(plan, T, zc, upper_body,
-                                                 upper_body_input=upper_body_input))
+                                                 upper_body_input=upper_body_input,
+                                                 shift_input=shift_input))
     system.set_name(name)
     return system

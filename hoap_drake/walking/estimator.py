@@ -5,7 +5,8 @@ What the robot can know of itself from `hoap_drake.robot.sensors` (no plant stat
 - base orientation R_WB from the IMU: the gyroscope's rate integrated on SO(3),
   R <- R exp([R_BS w_S] dt), with a complementary correction of roll and pitch towards the
   gravity direction the accelerometer reads when its magnitude is within 10 % of g
-  (`attitude_gain` per sample; yaw is the integral alone);
+  (`attitude_gain` per sample; yaw is the integral alone), the IMU's own acceleration (its
+  kinematic velocity, below, differenced over a sample) taken out of that reading first;
 - base position from the stance foot's kinematics: the stance foot (the sole with the larger
   normal force) is taken as fixed where it was when it became the stance foot, so
   p_WB = p_WS - R_WB p_BS(q) with p_BS(q) the sole's position from the encoders' angles;
@@ -32,10 +33,11 @@ from hoap_drake.robot.sensors import IMU_POSE_B, SIDES
 GRAVITY = 9.81
 
 #: The estimate's discrete state: [quaternion w x y z (4), p_WB (3), p_WS anchor (3), stance
-#: (1: 0 right, 1 left), com (3), com velocity (3), zmp (2)].
-_IQ, _IP, _IA, _IS, _IC, _IV, _IZ = (slice(0, 4), slice(4, 7), slice(7, 10), 10,
-                                     slice(11, 14), slice(14, 17), slice(17, 19))
-_N = 19
+#: (1: 0 right, 1 left), com (3), com velocity (3), zmp (2), the IMU's velocity v_WS (3), 1 after the first update, the IMU's acceleration low-passed (3)].
+_IQ, _IP, _IA, _IS, _IC, _IV, _IZ, _II, _IT, _IA2 = (
+    slice(0, 4), slice(4, 7), slice(7, 10), 10, slice(11, 14), slice(14, 17), slice(17, 19),
+    slice(19, 22), 22, slice(23, 26))
+_N = 26
 
 
 def _exp_so3(w: np.ndarray) -> np.ndarray:
@@ -87,22 +89,26 @@ class WalkingStateEstimator(LeafSystem):
       attitude_gain: the complementary filter's correction per sample (0: gyro alone).
       switch_force: a foot becomes the stance foot when it carries this much more than the
         other, N.
+      accel_filter: the time constant of the low-pass on the IMU's kinematic acceleration, s.
     """
 
     def __init__(self, q_init: np.ndarray, period: float, *,
-                 attitude_gain: float = 0.002, switch_force: float = 5.0):
+                 attitude_gain: float = 0.002, switch_force: float = 5.0,
+                 accel_filter: float = 0.05):
         super().__init__()
         self._plant, self._model = MakeHoap3DynamicsPlant()
         self._context = self._plant.CreateDefaultContext()
         self._period = period
         self._gain = attitude_gain
         self._switch = switch_force
+        self._accel_filter = accel_filter
         joints = actuated_joints(self._plant, self._model)
         self._iq = np.array([j.position_start() for j in joints])
         self._iv = np.array([j.velocity_start() for j in joints])
         self._base = self._plant.GetBodyByName(BASE_BODY, self._model)
         self._soles = {s: self._plant.GetFrameByName(SOLE_FRAMES[s], self._model) for s in SIDES}
         self._R_BS = IMU_POSE_B.rotation().matrix()
+        self._p_BS = IMU_POSE_B.translation()
         q_init = np.asarray(q_init, dtype=float)
         x0 = np.zeros(_N)
         x0[_IQ] = q_init[0:4] / np.linalg.norm(q_init[0:4])
@@ -152,18 +158,10 @@ class WalkingStateEstimator(LeafSystem):
         x = context.get_discrete_state(0).get_value().copy()
         q, qd, acc, gyro, forces, cops = (port.Eval(context) for port in self._inputs)
         dt = self._period
-        # Attitude: integrate the gyro, then pull roll and pitch towards the measured gravity.
+        # Attitude, predicted: the gyro's rate integrated.
         R = Quaternion(x[_IQ] / np.linalg.norm(x[_IQ])).rotation()
         w_B = self._R_BS @ gyro
-        R = R @ _exp_so3(w_B * dt)
-        a_B = self._R_BS @ acc
-        norm = float(np.linalg.norm(a_B))
-        if self._gain > 0 and abs(norm - GRAVITY) < 0.1 * GRAVITY:
-            up_measured = a_B / norm                  # the specific force at rest points up
-            up_predicted = R.T @ np.array([0.0, 0.0, 1.0])
-            R = R @ _exp_so3(self._gain * np.cross(up_measured, up_predicted))
-        R_WB = RotationMatrix(R).ToQuaternion()
-        R_WB = RotationMatrix(Quaternion(R_WB.wxyz() / np.linalg.norm(R_WB.wxyz())))
+        R_WB = RotationMatrix(R @ _exp_so3(w_B * dt))
         # Stance: the sole carrying clearly more; re-anchor it where it is now.
         stance = int(x[_IS])
         other = 1 - stance
@@ -180,7 +178,8 @@ class WalkingStateEstimator(LeafSystem):
         w_W = R_WB.matrix() @ w_B
         self._set(X_WB, q, qd, np.r_[w_W, np.zeros(3)])
         v_sole = self._soles[side].CalcSpatialVelocityInWorld(self._context).translational()
-        self._set(X_WB, q, qd, np.r_[w_W, -v_sole])
+        v_WB = -v_sole
+        self._set(X_WB, q, qd, np.r_[w_W, v_WB])
         com = self._plant.CalcCenterOfMassPositionInWorld(self._context, [self._model])
         vcom = self._plant.CalcCenterOfMassTranslationalVelocityInWorld(self._context,
                                                                          [self._model])
@@ -192,12 +191,29 @@ class WalkingStateEstimator(LeafSystem):
                 p = self._sole_pose(s) @ np.r_[cop, 0.0]
                 total += forces[i]
                 moment += forces[i] * p[:2]
-        x[_IQ] = R_WB.ToQuaternion().wxyz()
+        # Attitude, corrected: the specific force is a_WS - g; less the IMU's own acceleration
+        # (its kinematic velocity differenced over the sample) it is -g, pointing up; roll and
+        # pitch are pulled towards it.
+        v_imu = v_WB + np.cross(w_W, R_WB.matrix() @ self._p_BS)
+        R = R_WB.matrix()
+        if self._gain > 0 and x[_IT] > 0:
+            # The IMU's own acceleration, low-passed (time constant `accel_filter`): the
+            # difference of encoder-derived velocities is too noisy to take raw.
+            x[_IA2] += (dt / (dt + self._accel_filter)) * ((v_imu - x[_II]) / dt - x[_IA2])
+            up_B = self._R_BS @ acc - R.T @ x[_IA2]
+            norm = float(np.linalg.norm(up_B))
+            if abs(norm - GRAVITY) < 0.1 * GRAVITY:
+                up_predicted = R.T @ np.array([0.0, 0.0, 1.0])
+                R = R @ _exp_so3(self._gain * np.cross(up_B / norm, up_predicted))
+        quaternion = RotationMatrix(R).ToQuaternion().wxyz()
+        x[_IQ] = quaternion / np.linalg.norm(quaternion)
         x[_IP] = p_WB
         x[_IS] = stance
         x[_IC] = com
         x[_IV] = vcom
         x[_IZ] = moment / total if total > 0 else np.nan
+        x[_II] = v_imu
+        x[_IT] = 1.0
         discrete_state.get_mutable_vector(0).SetFromVector(x)
         return EventStatus.Succeeded()
 

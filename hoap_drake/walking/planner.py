@@ -86,6 +86,10 @@ class ZmpPreviewPlanner(LeafSystem):
         - zmp_reference
         - zmp_planned
 
+    Input ports:
+      footstep_shifts (2 N, only with a `plan`): each footstep's shift (x, y), m; the ZMP
+        reference (and the MPC's support polygons) follow the shifted footsteps.
+
     Output ports:
       com_state (6): COM (x, y) m, (xd, yd) m/s, (xdd, ydd) m/s^2.
       com_jerk (2): the jerk held over the coming sample, m/s^3.
@@ -98,12 +102,21 @@ class ZmpPreviewPlanner(LeafSystem):
         None for the preview method.
       zc: COM height, m.
       config: the PlannerConfig.
+      plan: the footstep plan of `zmp_ref`, to declare the ``footstep_shifts`` input.
     """
 
-    def __init__(self, zmp_ref: np.ndarray, support, zc: float, config: PlannerConfig):
+    def __init__(self, zmp_ref: np.ndarray, support, zc: float, config: PlannerConfig, *,
+                 plan=None):
         super().__init__()
         config.validate()
         self._ref = np.asarray(zmp_ref, dtype=float)
+        self._ref0 = self._ref.copy()
+        self._support0 = None if support is None else np.asarray(support, dtype=float)
+        # With a plan, a footstep_shifts input (2 N): the ZMP reference (and the MPC's support)
+        # are re-planned from the shifted footsteps when it changes (the stabiliser's step
+        # adjustment); the shifts last seen are a cache, reset at initialisation.
+        self._plan = plan
+        self._shifts = None
         self._K = len(self._ref)
         self._T = config.T
         self._zc = zc
@@ -130,6 +143,9 @@ class ZmpPreviewPlanner(LeafSystem):
         x1, e1, u0, held = self._advance(0, x0, np.zeros(2), np.zeros(2))
         self._state = self.DeclareDiscreteState(np.r_[x0.ravel(), u0, x1.ravel(), e1, held, 0])
         self.DeclarePeriodicDiscreteUpdateEvent(config.T, 0.0, self._update)
+        if plan is not None:
+            self._shift_in = self.DeclareVectorInputPort("footstep_shifts", 2 * len(plan.steps))
+            self.DeclareInitializationPublishEvent(self._reset_shifts)
         ticket = {self.discrete_state_ticket(self._state)}
         self.DeclareVectorOutputPort("com_state", 6, self._calc_com, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("com_jerk", 2, self._calc_jerk, prerequisites_of_calc=ticket)
@@ -152,7 +168,31 @@ class ZmpPreviewPlanner(LeafSystem):
             held = jerk[0]
         return self._A @ x + np.outer(self._B, held), e_sum, held.copy(), held
 
+    def _reset_shifts(self, context):
+        self._ref = self._ref0.copy()
+        if self._support0 is not None:
+            self._support = self._support0.copy()
+        self._shifts = None
+        return EventStatus.Succeeded()
+
+    def _replan(self, context):
+        shifts = self._shift_in.Eval(context)
+        if self._shifts is not None and np.array_equal(shifts, self._shifts):
+            return
+        self._shifts = shifts.copy()
+        if not np.any(shifts):
+            return
+        from hoap_drake.walking.stabiliser import shifted_plan
+        from hoap_drake.walking.support import support_halfplanes, zmp_reference
+
+        plan = shifted_plan(self._plan, shifts)
+        self._ref = zmp_reference(plan, self._T)[1]
+        if self._support0 is not None:
+            self._support = support_halfplanes(plan, self._T)
+
     def _update(self, context, discrete_state):
+        if self._plan is not None:
+            self._replan(context)
         k = int(round(context.get_time() / self._T))
         z = discrete_state.get_vector(0).CopyToVector()
         x1 = z[8:14].reshape(3, 2)
@@ -177,8 +217,8 @@ class ZmpPreviewPlanner(LeafSystem):
 
 
 def AddZmpPreviewPlanner(builder, zmp_ref, support, zc: float, config: PlannerConfig, *,
-                         name: str = "hoap3.zmp_planner") -> ZmpPreviewPlanner:
+                         name: str = "hoap3.zmp_planner", plan=None) -> ZmpPreviewPlanner:
     """Adds a ZmpPreviewPlanner to `builder`."""
-    system = builder.AddSystem(ZmpPreviewPlanner(zmp_ref, support, zc, config))
+    system = builder.AddSystem(ZmpPreviewPlanner(zmp_ref, support, zc, config, plan=plan))
     system.set_name(name)
     return system

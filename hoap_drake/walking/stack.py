@@ -8,7 +8,9 @@ controller) and, with ``upper_body_input``, feeds its ``upper_body_positions``. 
 ``enabled`` is set, HOAP-3's sensors (`hoap_drake.robot.sensors`), the state estimator
 (`estimator.WalkingStateEstimator`) and the DCM stabiliser (`stabiliser.DcmStabiliser`) are
 added, and the stabiliser sits between the planner's ``com_state`` and the controller's; with
-``estimate`` alone, the sensors and the estimator are added but nothing is fed back; with
+``estimate`` alone, the sensors and the estimator are added but nothing is fed back (with
+``step_adjustment``, on a `FootstepPlan`, the stabiliser's ``footstep_shifts`` re-plan the
+planner's ZMP reference and the controller's feet); with
 neither (the default), the diagram is the open-loop walk, unchanged. The COM height
 ``zc = 0`` of a `PlannerConfig` means the model's standing COM height
 (`hoap_drake.robot.hoap3.standing_com_height`), resolved here only.
@@ -84,9 +86,12 @@ def AddWalkingStack(builder: DiagramBuilder, plant: MultibodyPlant, model: Model
     zc = config.zc if config.zc > 0 else standing_com_height(plant, model)
     t_ref, zmp_ref = zmp_reference(footsteps, config.T)
     support = support_halfplanes(footsteps, config.T) if config.method == "mpc" else None
-    planner = AddZmpPreviewPlanner(builder, zmp_ref, support, zc, config)
+    adjust = (stabiliser is not None and stabiliser.enabled and stabiliser.step_adjustment
+              and isinstance(footsteps, FootstepPlan))
+    planner = AddZmpPreviewPlanner(builder, zmp_ref, support, zc, config,
+                                   plan=footsteps if adjust else None)
     controller = AddWalkingController(builder, footsteps, config.T, zc,
-                                      upper_body_input=upper_body_input)
+                                      upper_body_input=upper_body_input, shift_input=adjust)
     builder.Connect(planner.GetOutputPort("com_jerk"), controller.GetInputPort("com_jerk"))
     stack = WalkingStack(footsteps, zc, config.T, config, t_ref, zmp_ref, planner, controller)
     if stabiliser is None or not (stabiliser.enabled or stabiliser.estimate):
@@ -101,8 +106,13 @@ def AddWalkingStack(builder: DiagramBuilder, plant: MultibodyPlant, model: Model
     if not stabiliser.enabled:
         builder.Connect(planner.GetOutputPort("com_state"), controller.GetInputPort("com_state"))
         return stack
-    stack.stabiliser = AddDcmStabiliser(builder, support_halfplanes(footsteps, config.T),
-                                        config.T, zc, stabiliser)
+    stack.stabiliser = AddDcmStabiliser(builder, footsteps,
+                                        support_halfplanes(footsteps, config.T), config.T, zc,
+                                        stabiliser)
+    if adjust:
+        for system in (planner, controller):
+            builder.Connect(stack.stabiliser.GetOutputPort("footstep_shifts"),
+                            system.GetInputPort("footstep_shifts"))
     builder.Connect(planner.GetOutputPort("com_state"),
                     stack.stabiliser.GetInputPort("com_state_planned"))
     for name in ("com_estimate", "com_velocity_estimate"):
