@@ -1,16 +1,22 @@
-"""The executors' benchmarks (`hoap_drake.parallel`, issue 15), measured in one run:
+"""The executors' benchmarks (`hoap_drake.parallel`, issue 15), measured in one round:
 
 - overhead per task: a map of 200 trivial plain-array tasks (a dot product of 16 numbers)
   through each executor, started and warmed beforehand, in microseconds per task (the serial
   figure is the task itself);
-- throughput of 8 short `standing` runs (0.3 s simulated each, seeds 0-7, no recording, each
-  written to a temporary folder as a sweep's run is): serial, ``processes`` with 2 workers and a
-  Dask ``LocalCluster`` of 2 workers, as ratios to serial; "warm": the workers have each done
-  one standing run before (Drake imported and loaded); "cold": from creating the executor (its
-  start and the workers' first import of Drake included), as a one-off sweep pays it.
+- throughput of a sweep of 16 short `standing` runs (0.3 s simulated each, seeds 0-15, no
+  recording, each written to a temporary folder as a sweep's run is): serial, ``processes``
+  with 2 workers and a Dask ``LocalCluster`` of 2 workers, as ratios to serial; "warm": the
+  workers have each done a standing run before (Drake imported and loaded); "cold": from
+  creating the executor (its start and the workers' first import of Drake included);
+- one DE generation of the stand-up learning: a population of 24 new via points simulated and
+  scored (`StandupEvaluator`, the robust setup's two models) with the population's rows split
+  over the workers (`parallel.map_rows`), median of 3 populations after a warm-up one;
+- the stand-up imitation + innovation (DE 24 x 35 + 24 x 30, the robust setup: the reward of
+  the 3-link model identified on the simulated HOAP-3, the constraints on it and on table
+  3.1's) serially and with the executor whose DE generation was the fastest, goal <= 10 s.
 
-The machine has 2 cores and the main process runs the scheduler and the collection too: the
-ratios are of this machine.
+The machine has 2 cores (shared with whatever else runs) and the main process runs the
+scheduler and the collection too: the ratios are of this machine.
 """
 
 from __future__ import annotations
@@ -25,9 +31,17 @@ import numpy as np
 __all__ = ["run_benchmarks", "table_rows", "standing_run", "trivial_task"]
 
 N_TRIVIAL = 200
-N_RUNS = 8
+N_RUNS = 16
 RUN_DURATION_S = 0.3
 KINDS = ("serial", "processes", "dask")
+#: Population of one stand-up DE generation, and the populations timed.
+DE_POPULATION = 24
+DE_GENERATIONS_TIMED = 3
+#: The 3-link model identified on the simulated HOAP-3 (`stand_up.identify_simulated_hoap3`,
+#: as the `stand_up_imitation` baseline records it): the robust setup's reward model. Fixed
+#: here so that the benchmark needs neither the recording nor the replay.
+IDENTIFIED_LENGTHS_M = (0.08606849828263594, 0.09280306783401038, 0.49997353743816364)
+IDENTIFIED_MASSES_KG = (1.0698432427452749, 10.656619704774997, 1.972348982084249)
 
 
 def trivial_task(x: np.ndarray) -> float:
@@ -57,6 +71,54 @@ def standing_run(seed: int) -> bool:
         shutil.rmtree(out, ignore_errors=True)
 
 
+def robust_robot():
+    """The robust learning setup (`StandUpTask.learning_model: robust`)."""
+    from hoap_drake.learning.standup.problems import RobotStandup
+    from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM, TriplePendulumParams
+
+    return RobotStandup(params=TriplePendulumParams(lengths=IDENTIFIED_LENGTHS_M,
+                                                    masses=IDENTIFIED_MASSES_KG),
+                        constraint_models=(HOAP3_TRIPLE_PENDULUM,))
+
+
+def _populations(robot, count: int) -> list[np.ndarray]:
+    lo, hi = robot.via_box()
+    rng = np.random.default_rng(0)
+    return [lo + rng.random((DE_POPULATION, 3)) * (hi - lo) for _ in range(count)]
+
+
+def _de_generation(executor) -> float:
+    """Median wall time of evaluating a new population of via points on `executor`."""
+    from hoap_drake.learning.standup.problems import StandupEvaluator
+
+    ev = StandupEvaluator(robust_robot(), executor=executor)
+    warm, *timed = _populations(ev.robot, 1 + DE_GENERATIONS_TIMED)
+    ev.evaluate(warm)   # the workers build their evaluator (and import) once
+    walls = []
+    for X in timed:
+        t = time.perf_counter()
+        ev.evaluate(X)
+        walls.append(time.perf_counter() - t)
+    return statistics.median(walls)
+
+
+def imitation_innovation(executor=None) -> dict:
+    """The stand-up imitation + innovation in the robust setup on `executor`: wall time and
+    the via points (equal whichever executor)."""
+    from hoap_drake.bench.standup import _template
+    from hoap_drake.learning.standup.problems import StandupEvaluator
+    from hoap_drake.learning.standup.standup import LearnConfig, solve_imitation, solve_innovation
+
+    template = _template()
+    cfg = LearnConfig()
+    t0 = time.perf_counter()
+    ev = StandupEvaluator(robust_robot(), executor=executor)
+    im = solve_imitation(ev, template.T_poly, budget=cfg.imitation_de, seed=0)
+    inn = solve_innovation(ev, im, budget=cfg.innovation_de, seed=0)
+    return {"wall_s": time.perf_counter() - t0, "imitation_q_via": im.q_via.tolist(),
+            "innovation_q_via": inn.q_via.tolist()}
+
+
 def _one_round() -> dict:
     from hoap_drake.parallel import make_executor
 
@@ -76,10 +138,18 @@ def _one_round() -> dict:
             t = time.perf_counter()
             warm_runs = ex(standing_run, seeds)
             warm = time.perf_counter() - t
+            generation = _de_generation(ex)
         assert values == [trivial_task(x) for x in xs]
         assert cold_runs == warm_runs
         out[kind] = {"task_us": per_task * 1e6, "runs_cold_s": cold, "runs_warm_s": warm,
-                     "runs_succeeded": sum(warm_runs)}
+                     "runs_succeeded": sum(warm_runs), "de_generation_s": generation}
+    best = min(("processes", "dask"), key=lambda k: out[k]["de_generation_s"])
+    serial = imitation_innovation()
+    with make_executor(best, 2) as ex:
+        parallel = imitation_innovation(ex)
+    assert parallel["imitation_q_via"] == serial["imitation_q_via"]
+    assert parallel["innovation_q_via"] == serial["innovation_q_via"]
+    out["learning"] = {"best": best, "serial_s": serial["wall_s"], "best_s": parallel["wall_s"]}
     return out
 
 
@@ -88,32 +158,51 @@ def run_benchmarks(repeats: int = 3) -> dict:
     repeats = max(1, int(repeats))
     rounds = [_one_round() for _ in range(repeats)]
     results = {"repeats": repeats, "n_trivial": N_TRIVIAL, "n_runs": N_RUNS,
-               "run_duration_s": RUN_DURATION_S}
+               "run_duration_s": RUN_DURATION_S, "de_population": DE_POPULATION}
     for kind in KINDS:
-        for key in ("task_us", "runs_cold_s", "runs_warm_s"):
+        for key in ("task_us", "runs_cold_s", "runs_warm_s", "de_generation_s"):
             results[f"{kind}_{key}"] = statistics.median(r[kind][key] for r in rounds)
         results[f"{kind}_runs_succeeded"] = min(r[kind]["runs_succeeded"] for r in rounds)
-        for key in ("runs_cold_s", "runs_warm_s"):
+        for key in ("runs_cold_s", "runs_warm_s", "de_generation_s"):
             results[f"{kind}_{key.replace('_s', '')}_speedup"] = statistics.median(
                 r["serial"][key] / r[kind][key] for r in rounds)
+    bests = [r["learning"]["best"] for r in rounds]
+    results["learning_best"] = max(set(bests), key=bests.count)
+    results["learning_serial_s"] = statistics.median(r["learning"]["serial_s"] for r in rounds)
+    results["learning_best_s"] = statistics.median(r["learning"]["best_s"] for r in rounds)
+    results["learning_speedup"] = statistics.median(
+        r["learning"]["serial_s"] / r["learning"]["best_s"] for r in rounds)
+    results["learning_goal_s"] = 10.0
     return results
+
+
+_LABELS = (("serial", "serial"), ("processes", "processes (2)"),
+           ("dask", "Dask LocalCluster (2)"))
 
 
 def table_rows(results: dict) -> list[tuple[str, str, str]]:
     """(name, median value with unit, ratio or "") rows for the README table."""
     r = results
     rows = []
-    for kind, label in (("serial", "serial"), ("processes", "processes (2)"),
-                        ("dask", "Dask LocalCluster (2)")):
+    for kind, label in _LABELS:
         rows.append((f"executor overhead per plain-array task, {label}",
                      f"{r[f'{kind}_task_us']:.0f} us", "(goal <= 5 ms)" if kind == "dask"
                      else ""))
-    for kind, label in (("serial", "serial"), ("processes", "processes (2)"),
-                        ("dask", "Dask LocalCluster (2)")):
-        rows.append((f"{r['n_runs']} standing runs of {r['run_duration_s']:g} s, {label}, warm",
-                     f"{r[f'{kind}_runs_warm_s']:.2f} s",
-                     f"{r[f'{kind}_runs_warm_speedup']:.2f}x serial"))
+    for kind, label in _LABELS:
+        rows.append((f"sweep of {r['n_runs']} standing runs of {r['run_duration_s']:g} s, "
+                     f"{label}, warm", f"{r[f'{kind}_runs_warm_s']:.2f} s",
+                     f"{r[f'{kind}_runs_warm_speedup']:.2f}x serial"
+                     + (" (goal >= 1.7x)" if kind == "dask" else "")))
         rows.append((f"the same, {label}, cold (executor start included)",
                      f"{r[f'{kind}_runs_cold_s']:.2f} s",
                      f"{r[f'{kind}_runs_cold_speedup']:.2f}x serial"))
+    for kind, label in _LABELS:
+        rows.append((f"one stand-up DE generation ({r['de_population']} via points, robust), "
+                     f"{label}", f"{1000 * r[f'{kind}_de_generation_s']:.0f} ms",
+                     f"{r[f'{kind}_de_generation_speedup']:.2f}x serial"))
+    best = dict(_LABELS)[r["learning_best"]]
+    rows.append(("stand-up imitation + innovation (robust, DE 24x35 + 24x30), serial",
+                 f"{r['learning_serial_s']:.1f} s", ""))
+    rows.append((f"the same, {best}", f"{r['learning_best_s']:.1f} s",
+                 f"{r['learning_speedup']:.2f}x serial (goal <= {r['learning_goal_s']:.0f} s)"))
     return rows
