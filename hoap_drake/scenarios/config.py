@@ -24,6 +24,7 @@ from pydrake.visualization import VisualizationConfig
 
 from hoap_drake.errors import ConfigError, require_finite_fields, require_number
 from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES
+from hoap_drake.scenarios.disturbances import Disturbance, validate_disturbances
 from hoap_drake.scenarios.door import DoorTask
 from hoap_drake.scenarios.fractional import FractionalTask
 from hoap_drake.scenarios.perception import PerceptionTask
@@ -105,6 +106,7 @@ class Scenario:
     log_period: float = 0.005
     record: bool = True
     ground_model: str = "floor"
+    disturbances: list[Disturbance] = dataclasses.field(default_factory=list)
     task: TaskConfig = dataclasses.field(default_factory=PostureTask)
 
 
@@ -284,6 +286,7 @@ def validate_scenario(s: Scenario, where: str) -> None:
         if s.robot.model_instance not in names:
             raise ConfigError(f"{where}: no directive adds the model {s.robot.model_instance!r} "
                               f"(robot.model_instance); the directives add {names}")
+    validate_disturbances(s, where)
     try:
         module.validate(s, f"{where}: task")
     except ConfigError:

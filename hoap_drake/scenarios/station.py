@@ -34,6 +34,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from pydrake.visualization import ApplyVisualizationConfig
 
 from hoap_drake.errors import ConfigError
+from hoap_drake.scenarios.disturbances import AddDisturbances
 from hoap_drake.robot.contact import AddCenterOfPressure
 from hoap_drake.robot.hoap3 import (
     BASE_BODY,
@@ -233,6 +234,8 @@ def BuildStation(scenario, task, prepared=None,
                               task_handles.log_ports)
     AddMeshcatVisualization(builder, scenario.visualization, plant, scene_graph, meshcat,
                             view=scenario.view, model=model)
+    AddDisturbances(builder, plant, scenario.disturbances, scenario.robot.model_instance, meshcat,
+                    scenario.visualization.publish_period)
     diagram = builder.Build()
     diagram.set_name(task.NAME)
     monitor = FallMonitor(diagram, plant, model, scenario.fall, task_handles.monitors)
