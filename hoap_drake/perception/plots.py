@@ -162,6 +162,7 @@ def _frame_times(path, results):
     ax.axhline(1000 / 30, color="k", ls="--", lw=1, label="33 ms (30 Hz)")
     ax.set_xlabel("frame")
     ax.set_ylabel("front end wall time (ms)")
+    ax.set_title("front end wall time per frame, by stage (the first frame warms up)")
     ax.legend(fontsize=7, ncol=4)
     path = save_figure_atomic(fig, path)
     plt.close(fig)

@@ -139,15 +139,19 @@ def posture_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
 
     fig, ax = plt.subplots(figsize=(6, 5))
     cop = logs["cop_W"]
-    ax.plot(cop[:, 0] * 1e3, cop[:, 1] * 1e3, ".-", ms=2, lw=0.5, label="CoP (contact)")
+    every = max(1, len(t) // 800)
+    dots = ax.scatter(cop[::every, 0] * 1e3, cop[::every, 1] * 1e3, c=t[::every], s=3, lw=0,
+                      cmap="viridis", label="CoP (contact), coloured by time")
+    fig.colorbar(dots, ax=ax, fraction=0.04, pad=0.02).set_label("time (s)")
     if "zmp_W" in logs:
         zmp = logs["zmp_W"]
-        ax.plot(zmp[:, 0] * 1e3, zmp[:, 1] * 1e3, "-", lw=0.8, label="multibody ZMP")
+        ax.plot(zmp[:, 0] * 1e3, zmp[:, 1] * 1e3, "-", color="C1", lw=0.5, alpha=0.7,
+                label="multibody ZMP")
     _draw_soles(ax, handles, logs["state"][0])
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.legend(loc="best", fontsize=8)
+    ax.legend(loc="best", fontsize=8, markerscale=3)
     ax.set_title("centre of pressure and soles at t = 0")
     paths.append(save_figure_atomic(fig, Path(plots_dir) / "cop.png"))
     plt.close(fig)

@@ -210,19 +210,32 @@ def walk_plots(handles, stack, logs: dict, plots_dir: Path) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(9, 5))
-    for step in plan.steps:
+    # Footsteps coloured by their order (time), right solid, left dashed; the CoP as dots
+    # coloured by time on the same scale: a long walk's overlapping soles stay readable.
+    cmap = plt.get_cmap("viridis")
+    n = max(len(plan.steps) - 1, 1)
+    for k, step in enumerate(plan.steps):
         ax.add_patch(Polygon(step.corners() * 1e3, closed=True, fill=False,
-                             ec="r" if step.side == "R" else "b", lw=0.8))
+                             ec=cmap(k / n), lw=1.0, ls="-" if step.side == "R" else "--"))
     soles, _, com = _kinematics(handles, logs)
-    ax.plot(logs["com_state"][:, 0] * 1e3, logs["com_state"][:, 1] * 1e3, "C0", lw=1.5,
+    ax.plot(logs["com_state"][:, 0] * 1e3, logs["com_state"][:, 1] * 1e3, "C3", lw=1.5,
             label="planned COM")
     ax.plot(com[:, 0] * 1e3, com[:, 1] * 1e3, "k:", lw=1, label="simulated COM")
-    ax.plot(logs["cop_W"][:, 0] * 1e3, logs["cop_W"][:, 1] * 1e3, "C2", lw=0.5, label="CoP")
+    t = logs["t"]
+    cop = logs["cop_W"]
+    every = max(1, len(t) // 600)
+    ax.scatter(cop[::every, 0] * 1e3, cop[::every, 1] * 1e3, c=t[::every] / max(t[-1], 1e-9),
+               cmap=cmap, vmin=0, vmax=1, s=2, lw=0, label="CoP (coloured by time)")
+    ax.plot([], [], "-", color="0.3", label="right footstep")
+    ax.plot([], [], "--", color="0.3", label="left footstep")
+    bar = fig.colorbar(plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, t[-1])), ax=ax,
+                       fraction=0.03, pad=0.02)
+    bar.set_label("time (s); footsteps by their order")
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.legend(loc="best", fontsize=7)
-    ax.set_title("footsteps (red right, blue left), COM and CoP")
+    ax.legend(loc="best", fontsize=7, markerscale=4)
+    ax.set_title(f"footsteps ({len(plan.steps)}, coloured by order), COM and CoP")
     paths.append(save_figure_atomic(fig, plots_dir / "footsteps.png"))
     plt.close(fig)
 
@@ -232,19 +245,27 @@ def walk_plots(handles, stack, logs: dict, plots_dir: Path) -> list[Path]:
         for ph in phases:
             if ph.kind == "single" and ph.swing == side:
                 ax.axvspan(ph.t0, ph.t1, color="0.9", lw=0)
-        for k in (3, 4, 5):
+        limits = {}
+        for c, k in enumerate((3, 4, 5)):
             name = f"{side}LEG_JOINT{k}"
             i = handles.joint_names.index(name)
-            ax.plot(t, logs["feedforward_torque"][:, i], lw=1, label=f"{name} (plan)")
-            ax.plot(t, logs["net_actuation"][:, i], lw=0.5, alpha=0.7, label=f"{name} (sim)")
-        ax.axhline(joint(f"{side}LEG_JOINT4").torque_peak, color="r", lw=0.8)
-        ax.axhline(-joint(f"{side}LEG_JOINT4").torque_peak, color="r", lw=0.8)
+            ax.plot(t, logs["feedforward_torque"][:, i], color=f"C{c}", lw=1,
+                    label=f"{name} (plan)")
+            ax.plot(t, logs["net_actuation"][:, i], color=f"C{c}", ls=":", lw=0.8,
+                    label=f"{name} (sim)")
+            limits.setdefault(joint(name).torque_peak, []).append(f"JOINT{k}")
+        for peak, names in sorted(limits.items()):
+            line = ax.axhline(peak, color="r", lw=0.8, ls="-" if peak == max(limits) else "-.",
+                              label=f"peak torque +/- {peak:g} N m ({', '.join(names)})")
+            ax.axhline(-peak, color=line.get_color(), lw=0.8, ls=line.get_linestyle())
         ax.set_ylabel("torque (N m)")
         ax.set_title(f"{'right' if side == 'R' else 'left'} leg; grey: swinging (fig. 2.13), "
                      "white: supporting (fig. 2.14)", fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=3, loc="upper left")
     axes[1].set_xlabel("time (s)")
+    fig.suptitle("leg torques: planned (inverse dynamics) and simulated, against the manual's "
+                 "peaks")
     paths.append(save_figure_atomic(fig, plots_dir / "leg_torques.png"))
     plt.close(fig)
     return paths
