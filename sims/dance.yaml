@@ -46,10 +46,11 @@ task: !DanceTask
   kalman_q: 10.0
   arm_gain: 30.0
   null_gain: 2.0
+  waist_range: [0.0, 0.35]
   time_scale: 0.0
   max_time_scale: 3.0
   min_step_time: 0.6
-  transition_time: 0.4
+  transition_time: 0.8
   hold_time: 0.3
   smoothing_time: 0.05
   step_limits:

@@ -219,15 +219,19 @@ def _runs(mask: np.ndarray):
 
 
 def foot_contacts(t: np.ndarray, p_WF: np.ndarray, *, height_tol: float = 0.05,
-                  speed_tol: float = 1.0, min_duration: float = 0.05,
-                  max_flight: float = 0.15) -> np.ndarray:
+                  speed_tol: float = 1.5, min_duration: float = 0.05,
+                  max_flight: float = 0.15, jump_clearance: float = 0.06) -> np.ndarray:
     """Whether each foot (N, 2, 3: right, left ankle) is on the floor, (N, 2) bool.
 
-    On the floor: the ankle within `height_tol` of the floor level (the clip's 5th percentile of
-    ankle heights: a foot on its toes still counts) and slower than `speed_tol`; contacts
+    On the floor: the ankle within `height_tol` of the floor level (the median height of the
+    lower ankle: robust to the tracker's noise; a foot on its toes still counts) and slower
+    than `speed_tol`; contacts
     shorter than `min_duration` are dropped; a gap with neither foot down shorter than
-    `max_flight` (first to last sample without contact; 0.15 s is a 3 cm jump) is given to the
-    lower foot (a longer flight is left without contact: a jump, which the retargeters refuse).
+    `max_flight` (first to last sample without contact; 0.15 s is a 3 cm jump), or in which
+    the lower ankle never rises `jump_clearance` above the floor level (a foot sliding or
+    turning faster than `speed_tol`, or the tracker's noise), is given to the lower foot; the
+    rest is left without contact: a jump, which the retargeters refuse.
+    `p_WF` are the filtered tracks (through occlusions, the filter's estimate).
     """
     t = np.asarray(t, dtype=float)
     p = np.asarray(p_WF, dtype=float)
@@ -235,14 +239,15 @@ def foot_contacts(t: np.ndarray, p_WF: np.ndarray, *, height_tol: float = 0.05,
         raise DataError(f"foot_contacts: feet of shape {p.shape}; expected ({t.size}, 2, 3)")
     v = np.linalg.norm(np.gradient(p, t, axis=0), axis=-1)
     z = p[..., 2]
-    floor = np.percentile(z, 5)
+    floor = float(np.median(z.min(axis=1)))
     on = (z <= floor + height_tol) & (v <= speed_tol)
     for f in range(2):
         for a, b in _runs(on[:, f]):
             if t[b] - t[a] < min_duration and 0 < a and b < t.size - 1:
                 on[a:b + 1, f] = False
     for a, b in _runs(~on.any(axis=1)):
-        if t[b] - t[a] <= max_flight + 1e-9:
+        lower = z[a:b + 1].min(axis=1)
+        if t[b] - t[a] <= max_flight + 1e-9 or lower.max() - floor <= jump_clearance:
             on[np.arange(a, b + 1), np.argmin(z[a:b + 1], axis=1)] = True
     return on
 
@@ -323,14 +328,20 @@ class PseudoInverseRetargeter:
       gain: K of eq. 2.76, 1/s.
       damping, null_gain: the `ArmDifferentialIK`'s lambda (m) and k_l (1/s, eq. 2.79).
       substeps: integration steps per frame.
+      waist_range: [lo, hi] of the waist angle, rad, within the joint's limits (HOAP-3 cannot
+        lean as far as a dancer and keep its balance).
     """
 
     def __init__(self, tags: Hoap3Tags, *, gain: float = 30.0, damping: float = 0.03,
-                 null_gain: float = 2.0, substeps: int = 1):
+                 null_gain: float = 2.0, substeps: int = 1, waist_range=None):
         self.tags = tags
         self.arms = {s: ArmDifferentialIK(s, damping=damping, null_gain=null_gain) for s in "RL"}
         self.gain, self.substeps = float(gain), int(substeps)
         self._w = tags.joint_names.index(WAIST_JOINT)
+        lo, hi = tags.position_lower[self._w], tags.position_upper[self._w]
+        if waist_range is not None:
+            lo, hi = max(lo, float(waist_range[0])), min(hi, float(waist_range[1]))
+        self.waist_range = (lo, hi)
         self._vmax = {s: tags.velocity_limit[[tags.joint_names.index(n) for n in a.joint_names]]
                       for s, a in self.arms.items()}
 
@@ -343,7 +354,7 @@ class PseudoInverseRetargeter:
         tags = self.tags
         t = np.asarray(t, dtype=float)
         R_T, R_P = trunk_frames(p_target)
-        waist = _waist_angle(tags, R_T, R_P, tags.position_lower[self._w], tags.position_upper[self._w])
+        waist = _waist_angle(tags, R_T, R_P, *self.waist_range)
         q = tags.q_standing.copy()
         q_arm = {s: q[a.position_indices].copy() for s, a in self.arms.items()}
         hand = {"R": _I["r_hand"], "L": _I["l_hand"]}

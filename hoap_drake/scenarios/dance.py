@@ -92,6 +92,8 @@ class DanceTask:
       tracker: the camera's noise and dropouts.
       kalman_q: the constant-velocity Kalman filter's acceleration spectral density, m^2/s^3.
       arm_gain: K of eq. 2.76, 1/s; null_gain: k_l of eq. 2.79, 1/s.
+      waist_range: [lo, hi] of the waist (trunk lean) angle, rad: a dancer bends over further
+        than HOAP-3 can and keep its ZMP in its small soles (docs/dance.md).
       time_scale: robot time over human time; 0: automatic (module docstring of dance_motion),
         at most max_time_scale (the arms' rate limits then clip what is still too fast).
       min_step_time: the shortest robot step, s (the automatic time scale keeps it).
@@ -114,10 +116,11 @@ class DanceTask:
     kalman_q: float = 10.0
     arm_gain: float = 30.0
     null_gain: float = 2.0
+    waist_range: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.35])
     time_scale: float = 0.0
     max_time_scale: float = 3.0
     min_step_time: float = 0.6
-    transition_time: float = 0.4
+    transition_time: float = 0.8
     hold_time: float = 0.3
     smoothing_time: float = 0.05
     step_limits: StepLimits = dataclasses.field(default_factory=StepLimits)
@@ -159,6 +162,12 @@ def validate(scenario, where: str) -> None:
     require_number(d.kalman_q, f"{where}.kalman_q", 0.0, 1e6, lo_open=True, unit="m^2/s^3")
     require_number(d.arm_gain, f"{where}.arm_gain", 0.0, 1000.0, unit="1/s")
     require_number(d.null_gain, f"{where}.null_gain", 0.0, 1000.0, unit="1/s")
+    if len(d.waist_range) != 2:
+        raise ConfigError(f"{where}.waist_range must be [lo, hi] in rad")
+    require_number(d.waist_range[0], f"{where}.waist_range[0]", joint("BODY_JOINT1").lower,
+                   joint("BODY_JOINT1").upper, unit="rad", why="within BODY_JOINT1's limits")
+    require_number(d.waist_range[1], f"{where}.waist_range[1]", d.waist_range[0],
+                   joint("BODY_JOINT1").upper, unit="rad", why="at least waist_range[0]")
     require_number(d.time_scale, f"{where}.time_scale", 0.0, 20.0,
                    why="0 for automatic, else robot time over human time")
     require_number(d.max_time_scale, f"{where}.max_time_scale", 1.0, 20.0)

@@ -15,7 +15,7 @@
    targets through the `QpRetargeter` for the comparison;
 3. the show: one `FootstepSequence` (one plan per period, a zero-step plan for an ``arms``
    period), the upper body's joint trajectory (smoothstep transitions of ``transition_time``
-   between periods) and the scaled human's tags on the same clock.
+   between periods, longer where a joint would pass 0.8 of its velocity limit) and the scaled human's tags on the same clock.
 
 Derivations and findings: docs/dance.md
 """
@@ -152,7 +152,11 @@ class _Tracks:
             raise DataError(f"{clip.path}: the tracker lost a tag for the whole clip ({e}); "
                             "lower tracker.dropout_rate") from e
         p, v = spline_smooth(clip.t, k.position, k.position_std)
-        out = dict(t=clip.t, clean=P, measured=z, kalman=k.position, filtered=p, velocity=v)
+        # The contacts over the whole clip (its floor level), from the filtered feet.
+        feet = [_I["r_foot"], _I["l_foot"]]
+        contacts = foot_contacts(clip.t, p[:, feet])
+        out = dict(t=clip.t, clean=P, measured=z, kalman=k.position, filtered=p, velocity=v,
+                   contacts=contacts)
         self.by_clip[clip_file] = out
         return out
 
@@ -223,6 +227,8 @@ def _feet_at(x, y, yaw, width):
             "L": Footstep("L", x + left[0], y + left[1], yaw)}
 
 
+#: Transitions move the joints at most this fraction of their velocity limits.
+TRANSITION_RATE = 0.8
 #: The upper body's trajectory is resampled at this period before smoothing, s.
 RESAMPLE_PERIOD = 0.01
 
@@ -252,7 +258,8 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
     windows = periods_of(task, rng_choreo)
     tracks = _Tracks(task, rng_track)
     tags = Hoap3Tags()
-    pinv = PseudoInverseRetargeter(tags, gain=task.arm_gain, null_gain=task.null_gain)
+    pinv = PseudoInverseRetargeter(tags, gain=task.arm_gain, null_gain=task.null_gain,
+                                   waist_range=task.waist_range)
     qp = QpRetargeter(tags)
     names = tags.joint_names
     upper_mask = np.array(["LEG" not in n for n in names])
@@ -275,7 +282,7 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
         th = t[sel] - t[sel][0]
         mid = 0.5 * (feet["R"].xy + feet["L"].xy)
         targets = scale_tags(tr["filtered"][sel], tags, start_xy=mid, start_yaw=yaw)
-        contacts = foot_contacts(th, tr["filtered"][sel][:, [_I["r_foot"], _I["l_foot"]]])
+        contacts = tr["contacts"][sel]
         where = f"dance period {w.name} ({Path(w.clip).name} {w.t0:.2f}-{w.t1:.2f} s)"
         air = flights(th, contacts)
         if w.mode == "steps" and air and refusal is None:
@@ -314,16 +321,21 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
         except SimulationError as e:
             refusal = refusal or str(e)
             steps, clipped = [], []
+        # The transition from the previous period's last posture: at least transition_time,
+        # longer where a joint would exceed its rate (a smoothstep peaks at 1.5 x the mean).
+        q_up = run.joint_angles.copy()
+        jump = np.abs(q_up[0] - previous_posture)[upper_mask] / vel_limit[upper_mask]
+        transition = max(task.transition_time, 1.5 * float(jump.max()) / TRANSITION_RATE)
         first_side = steps[0].side if steps else "R"
         other = "L" if first_side == "R" else "R"
         initial = [feet[first_side], feet[other]]
         g = dataclasses.asdict(task.gait)
         if steps:
             step_time = D / len(steps)
-            g.update(step_time=step_time, initial_hold=task.transition_time,
+            g.update(step_time=step_time, initial_hold=transition,
                      final_hold=task.hold_time)
         else:
-            g.update(initial_hold=task.transition_time, final_hold=D + task.hold_time)
+            g.update(initial_hold=transition, final_hold=D + task.hold_time)
         gait = GaitConfig(**g)
         try:
             plan = validate_plan(FootstepPlan(initial + steps, gait))
@@ -333,12 +345,11 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
         for f in steps:
             feet[f.side] = f
         # The period's clock: transition, the window (time-scaled), hold.
-        T0 = clock + task.transition_time
-        q_up = run.joint_angles.copy()
-        if task.transition_time > 0:
-            n = max(2, int(math.ceil(task.transition_time / 0.02)))
+        T0 = clock + transition
+        if transition > 0:
+            n = max(2, int(math.ceil(transition / 0.02)))
             s = _smoothstep(np.linspace(0.0, 1.0, n, endpoint=False))[:, None]
-            T_all.append(clock + np.linspace(0.0, task.transition_time, n, endpoint=False))
+            T_all.append(clock + np.linspace(0.0, transition, n, endpoint=False))
             U_all.append(previous_posture + s * (q_up[0] - previous_posture))
             P_all.append(np.repeat(targets[:1], n, axis=0))
         T_all.append(T0 + tr_t)
