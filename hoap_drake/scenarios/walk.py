@@ -174,8 +174,38 @@ def feedback_log_ports(stack: WalkingStack) -> dict:
     return ports
 
 
+def estimator_metrics(handles, logs: dict) -> dict:
+    """The state estimate against the plant (with the sensors in the diagram): the largest and
+    rms COM error (m) and COM velocity error (m/s), and the measured ZMP against the contact
+    CoP (median, largest, m), each estimate against the truth one log sample earlier (the
+    estimator reads the sensors' previous samples)."""
+    plant, model = handles.plant, handles.model
+    context = plant.CreateDefaultContext()
+    com, vcom = [], []
+    for x in logs["state"]:
+        plant.SetPositionsAndVelocities(context, x)
+        com.append(plant.CalcCenterOfMassPositionInWorld(context, [model]))
+        vcom.append(plant.CalcCenterOfMassTranslationalVelocityInWorld(context, [model]))
+    e = np.linalg.norm(logs["com_estimate"][1:] - np.array(com)[:-1], axis=1)
+    ev = np.linalg.norm(logs["com_velocity_estimate"][1:] - np.array(vcom)[:-1], axis=1)
+    z, cop = logs["zmp_measured"][1:], logs["cop_W"][:-1]
+    ok = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(cop), axis=1)
+    ez = np.linalg.norm(z[ok] - cop[ok], axis=1)
+    return {
+        "com_max_error_m": float(np.max(e)),
+        "com_rms_error_m": float(np.sqrt(np.mean(e ** 2))),
+        "com_velocity_max_error_m_s": float(np.max(ev)),
+        "com_velocity_rms_error_m_s": float(np.sqrt(np.mean(ev ** 2))),
+        "zmp_median_error_m": float(np.median(ez)) if ez.size else None,
+        "zmp_max_error_m": float(np.max(ez)) if ez.size else None,
+    }
+
+
 def metrics(handles, logs: dict) -> dict:
-    return walk_metrics(handles, handles.task.stack, logs)
+    out = walk_metrics(handles, handles.task.stack, logs)
+    if "com_estimate" in logs:
+        out["estimator"] = estimator_metrics(handles, logs)
+    return out
 
 
 def failure(handles, metrics: dict) -> str | None:
