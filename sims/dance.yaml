@@ -54,8 +54,8 @@ task: !DanceTask
   hold_time: 0.3
   smoothing_time: 0.05
   step_limits:
-    max_forward: 0.04
-    max_lateral: 0.03
+    max_forward: 0.03
+    max_lateral: 0.02
     refuse_beyond: 0.3
   gait:
     step_width: 0.078

@@ -5,7 +5,8 @@ One module per chapter, each with ``run_benchmarks(repeats) -> dict`` and ``tabl
 `robot` (standing against the bare plant, ch. 2), `walking` (the walk against the bare plant
 replaying it, preview plan against `ZmpPlanner`, MPC, IK; ch. 2), `standup` (ch. 3), `door`
 (ch. 4), `control` (ch. 5), `perception` (ch. 6), `orders` (the decision module, 6.5 /
-7.3). `run_benchmarks` runs them in that order;
+7.3), `parallel` (the executor), `dance` (retargeting and the dance, 2.4). `run_benchmarks`
+runs them in that order;
 `print_table` prints their rows. The machine is noisy (2 cores): every figure is a median of
 ``repeats`` runs, and every ratio is between runs of the same round.
 """
@@ -20,7 +21,8 @@ __all__ = ["CHAPTER_BENCHMARKS", "run_benchmarks", "table_rows", "print_table"]
 CHAPTER_BENCHMARKS = ("hoap_drake.bench.robot", "hoap_drake.bench.walking",
                       "hoap_drake.bench.standup", "hoap_drake.bench.door",
                       "hoap_drake.bench.control", "hoap_drake.bench.perception",
-                      "hoap_drake.bench.orders", "hoap_drake.bench.parallel")
+                      "hoap_drake.bench.orders", "hoap_drake.bench.parallel",
+                      "hoap_drake.bench.dance")
 
 
 def run_benchmarks(repeats: int = 3, quiet: bool = True, modules=CHAPTER_BENCHMARKS) -> dict:

@@ -66,14 +66,16 @@ class StepLimits:
     """How far a dance footstep may go from its nominal place beside the stance foot.
 
     Attributes:
-      max_forward: forward or backward, m (the walk's step length).
-      max_lateral: outwards beyond the nominal step width, m.
+      max_forward: forward or backward, m (below the walk's 0.04 m: the dance's upper body
+        moves the COM too).
+      max_lateral: outwards beyond the nominal step width, m (a wider stance left the
+        whole-body IK out of reach on the outer leg in single support).
       refuse_beyond: a scaled human step further than this from its nominal place is refused
         (the clip is not followed), m: about what HOAP-3's legs reach stretched (0.3 m).
     """
 
-    max_forward: float = 0.04
-    max_lateral: float = 0.03
+    max_forward: float = 0.03
+    max_lateral: float = 0.02
     refuse_beyond: float = 0.3
 
 
