@@ -25,6 +25,7 @@ from pydrake.visualization import VisualizationConfig
 from hoap_drake.errors import ConfigError, require_finite_fields, require_number
 from hoap_drake.robot.hoap3 import MODELS_DIR, PACKAGE_NAME, POSTURES
 from hoap_drake.scenarios.disturbances import Disturbance, validate_disturbances
+from hoap_drake.scenarios.dance import DanceTask
 from hoap_drake.scenarios.door import DoorTask
 from hoap_drake.scenarios.fractional import FractionalTask
 from hoap_drake.scenarios.perception import PerceptionTask
@@ -33,10 +34,11 @@ from hoap_drake.scenarios.stand_up import StandUpTask
 from hoap_drake.scenarios.station import FLOOR_HALF_SIZE
 from hoap_drake.scenarios.visualization import ViewConfig, validate_view
 from hoap_drake.scenarios.walk import WalkTask
+from hoap_drake.scenarios.whole_task import WholeTask
 
 #: The task variants a scenario can hold, tagged in YAML by the class name (``!WalkTask``).
 TaskConfig = typing.Union[PostureTask, WalkTask, StandUpTask, DoorTask, FractionalTask,
-                          PerceptionTask]
+                          PerceptionTask, DanceTask, WholeTask]
 TASK_TYPES = typing.get_args(TaskConfig)
 
 #: The ranges of the common fields (`validate_scenario`): the longest run, s; the plant's time
@@ -191,7 +193,8 @@ def read_yaml_text(path) -> str:
         problem = getattr(e, "problem", None) or " ".join(str(e).split())
         raise ConfigError(f"{path}{line}: not valid YAML: {problem}") from e
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return text
 
 

@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, InputPortIndex, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 
-__all__ = ["ScheduledSkill", "EndTolerances", "SkillSequencer", "AddSkillSequencer",
+__all__ = ["ScheduledSkill", "EndTolerances", "SkillSequencer", "AddSkillSequencer", "CommandSwitch",
            "SequencerMonitor", "SequencerState"]
 
 
@@ -75,14 +75,14 @@ class SkillSequencer(LeafSystem):
         - door_state (optional)
         output_ports:
         - skill
-        - command_selector
+        - command_input
 
     Input ``robot_state``: HOAP-3's positions and velocities (the plant's model instance state).
     Input ``door_state`` (with ``door``): the hinge angle (rad) and rate.
     Output ``skill`` (1): the current skill's index into the schedule (its length once all
     are done).
-    Output ``command_selector``: an `InputPortIndex`, the command switch's input of the current
-    skill (the last skill's after the end), for Drake's `PortSwitch`.
+    Output ``command_input`` (1): which input of the `CommandSwitch` drives the robot in the
+      current skill (the last skill's after the end).
 
     Args:
       plant, model: the robot (a plant context of its own evaluates the end conditions).
@@ -111,9 +111,8 @@ class SkillSequencer(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("skill", 1, self._calc_skill,
                                      {self.abstract_state_ticket(self._state)})
-        self.DeclareAbstractOutputPort(
-            "command_selector", lambda: AbstractValue.Make(InputPortIndex(0)),
-            self._calc_selector, {self.abstract_state_ticket(self._state)})
+        self.DeclareVectorOutputPort("command_input", 1, self._calc_command_input,
+                                     {self.abstract_state_ticket(self._state)})
 
     @property
     def schedule(self) -> list:
@@ -177,9 +176,39 @@ class SkillSequencer(LeafSystem):
     def _calc_skill(self, context, output: BasicVector):
         output.SetAtIndex(0, float(self.state(context).index))
 
-    def _calc_selector(self, context, output):
+    def _calc_command_input(self, context, output: BasicVector):
         i = min(self.state(context).index, len(self._schedule) - 1)
-        output.set_value(InputPortIndex(self._schedule[i].command_input))
+        output.SetAtIndex(0, float(self._schedule[i].command_input))
+
+
+class CommandSwitch(LeafSystem):
+    """Passes one of its command inputs through, chosen by ``selector`` (Drake's `PortSwitch`
+    with a vector-valued selector, as the sequencer gives it).
+
+    .. pydrake_system::
+
+        name: CommandSwitch
+        input_ports:
+        - selector
+        - u0
+        - ...
+        output_ports:
+        - y
+
+    Input ``selector`` (1): the index of the input to pass (rounded).
+    Inputs ``u0``, ``u1``, ... (size each): the commands, e.g. a desired state.
+    Output ``y`` (size): the selected input.
+    """
+
+    def __init__(self, size: int, n_inputs: int):
+        super().__init__()
+        self._selector = self.DeclareVectorInputPort("selector", 1)
+        self._inputs = [self.DeclareVectorInputPort(f"u{i}", size) for i in range(n_inputs)]
+        self.DeclareVectorOutputPort("y", size, self._calc)
+
+    def _calc(self, context, output: BasicVector):
+        i = int(round(self._selector.Eval(context)[0]))
+        output.SetFromVector(self._inputs[i].Eval(context))
 
 
 def AddSkillSequencer(builder, plant, model, schedule, *, door_state_port=None,

@@ -26,7 +26,16 @@ import types
 from typing import Protocol
 
 from hoap_drake.errors import ConfigError
-from hoap_drake.scenarios import door, fractional, perception, posture, stand_up, walk
+from hoap_drake.scenarios import (
+    dance,
+    door,
+    fractional,
+    perception,
+    posture,
+    stand_up,
+    walk,
+    whole_task,
+)
 
 
 class TaskModule(Protocol):
@@ -53,6 +62,8 @@ TASK_MODULES: dict[type, types.ModuleType] = {
     door.DoorTask: door,
     fractional.FractionalTask: fractional,
     perception.PerceptionTask: perception,
+    dance.DanceTask: dance,
+    whole_task.WholeTask: whole_task,
 }
 
 

@@ -13,7 +13,7 @@ just ahead of the chair to the door plan's approach pose, with the footsteps alo
 The diagram (`build`): the stand-up's joint trajectory, then a blend into the walk's first
 posture, as one source; the walking stack (`AddWalkingStack`) over the path's footsteps and
 then the door's (`door_walks`), with the door's arm controller, grasp and online behaviour
-selector; a `PortSwitch` choosing which command drives the plant, set by the
+selector; a `CommandSwitch` choosing which command drives the plant, set by the
 `SkillSequencer` (one skill at a time; each skill's end condition checked at its planned end,
 a failure ends the run with the skill's name). The world frame is the door's frame D (as in
 the door scenario): the room, the chair and the obstacles are placed around it.
@@ -32,7 +32,7 @@ import math
 import typing
 
 import numpy as np
-from pydrake.systems.primitives import ConstantVectorSource, PortSwitch, TrajectorySource
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
@@ -47,6 +47,7 @@ from hoap_drake.scenarios.door_control import AddDoorArmController, AddDoorTaskS
 from hoap_drake.scenarios.room_perception import RoomPerception, perceive_room
 from hoap_drake.scenarios.sequencer import (
     AddSkillSequencer,
+    CommandSwitch,
     EndTolerances,
     ScheduledSkill,
     SequencerMonitor,
@@ -420,27 +421,24 @@ def build(station: Station, scenario, prepared: WholeTaskPrepared) -> WholeTaskH
         if timeline is not None:
             schedule.append(ScheduledSkill("open_door", "open_door", t_walk_end, timeline.end, 1,
                                            pass_angle=pass_angle))
-        switch_q = builder.AddSystem(PortSwitch(2 * n))
+        switch_q = builder.AddSystem(CommandSwitch(2 * n, 2))
         switch_q.set_name("whole_task.desired_state_switch")
-        switch_u = builder.AddSystem(PortSwitch(n))
+        switch_u = builder.AddSystem(CommandSwitch(n, 2))
         switch_u.set_name("whole_task.feedforward_switch")
         zeros = builder.AddSystem(ConstantVectorSource(np.zeros(n)))
         zeros.set_name("whole_task.no_feedforward")
-        q_in = [switch_q.DeclareInputPort("stand_up"), switch_q.DeclareInputPort("walk")]
-        u_in = [switch_u.DeclareInputPort("stand_up"), switch_u.DeclareInputPort("walk")]
-        builder.Connect(source.get_output_port(), q_in[0])
-        builder.Connect(zeros.get_output_port(), u_in[0])
-        builder.Connect(command.GetOutputPort("desired_state"), q_in[1])
-        builder.Connect(command.GetOutputPort("feedforward_torque"), u_in[1])
+        builder.Connect(source.get_output_port(), switch_q.GetInputPort("u0"))
+        builder.Connect(zeros.get_output_port(), switch_u.GetInputPort("u0"))
+        builder.Connect(command.GetOutputPort("desired_state"), switch_q.GetInputPort("u1"))
+        builder.Connect(command.GetOutputPort("feedforward_torque"), switch_u.GetInputPort("u1"))
         builder.Connect(switch_q.get_output_port(), plant.get_desired_state_input_port(model))
         builder.Connect(switch_u.get_output_port(), plant.get_actuation_input_port(model))
         seq_sys = AddSkillSequencer(builder, plant, model, schedule,
                                     door_state_port=(plant.get_state_output_port(door_model)
                                                      if door_model is not None else None))
-        builder.Connect(seq_sys.GetOutputPort("command_selector"),
-                        switch_q.get_port_selector_input_port())
-        builder.Connect(seq_sys.GetOutputPort("command_selector"),
-                        switch_u.get_port_selector_input_port())
+        for switch in (switch_q, switch_u):
+            builder.Connect(seq_sys.GetOutputPort("command_input"),
+                            switch.GetInputPort("selector"))
         ports["desired_state"] = switch_q.get_output_port()
         ports["feedforward_torque"] = switch_u.get_output_port()
     ports["skill"] = seq_sys.GetOutputPort("skill")
