@@ -44,7 +44,7 @@ from hoap_drake.robot.hoap3 import (
     posture,
     standing_base_pose,
 )
-from hoap_drake.scenarios.visualization import AddViewToStation
+from hoap_drake.scenarios.visualization import AddViewToStation, draw_task_scene
 
 
 #: Half the side of the floor (models/floor.sdf's 4 m square), m: where a robot may start or walk.
@@ -230,6 +230,8 @@ def BuildStation(scenario, task, prepared=None,
     station = Station(builder, plant, scene_graph, model,
                       [j.name() for j in actuated_joints(plant, model)], added)
     task_handles = task.build(station, scenario, prepared)
+    if meshcat is not None:
+        draw_task_scene(meshcat, task_handles)
     loggers = AddRobotLoggers(builder, scenario, plant, scene_graph, model,
                               task_handles.log_ports)
     AddMeshcatVisualization(builder, scenario.visualization, plant, scene_graph, meshcat,

@@ -9,7 +9,8 @@ forces are Drake's `ContactVisualizer` with the view's scale and threshold (in p
 `ApplyVisualizationConfig` adds at Drake's default 10 N per m, which draws a standing HOAP-3's
 44 N per foot as 4.4 m arrows). `AddViewToStation` wires both; `BuildStation` calls it for every
 recorded scenario. The drawing helpers are `hoap_drake.meshcat_draw`'s; `draw_footstep_plan`
-draws a walking plan's soles with them.
+draws a walking plan's soles with them, and `draw_task_scene` (called by `BuildStation`) a
+walking task's footsteps.
 """
 
 
@@ -145,3 +146,14 @@ def draw_footstep_plan(meshcat: Meshcat, path: str, plan, *, z: float = 0.002,
     if len(centres) > 1:
         draw_polyline(meshcat, f"{path}/centres", centres, z=z, line_width=line_width,
                       rgba=Rgba(0.4, 0.4, 0.4, 1.0))
+
+
+def draw_task_scene(meshcat: Meshcat, task_handles) -> None:
+    """The task's planned objects into the recording, drawn once before it starts (the static
+    HTML keeps them): a walking task's footsteps and the path of their centres (its handles'
+    ``stack``, a `WalkingStack`, under ``plan/footsteps``). Tasks without a walking stack draw
+    nothing here; the perception scenario draws its boxes and path itself
+    (`hoap_drake.perception.plots.draw_in_meshcat`)."""
+    plan = getattr(getattr(task_handles, "stack", None), "plan", None)
+    if plan is not None:
+        draw_footstep_plan(meshcat, "plan/footsteps", plan)
