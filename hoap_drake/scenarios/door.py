@@ -7,9 +7,13 @@ walking stack (`AddWalkingStack`), standing still while the hand reaches and let
 `DoorArmController` drives the arm (`door_control`). The grasp is a SAP ball constraint between
 the hand's grasp point and the knob, switched on at the end of the reach when the hand is within
 ``grasp_tolerance`` (else "missed the knob") and off at the release (`DoorGrasp`). The
-`BehaviourSelector` runs online on the task state xi of `DoorTaskState`.
+`BehaviourSelector` runs online on the task state xi of `DoorTaskState`, and its temporal model,
+the `BehaviourFilter` (an HMM forward filter over the behaviours, left to right, each expected to
+last as long as the timeline gives it), on the selector's probabilities: the selected behaviour
+is the filter's, the selector's own is kept for comparison.
 Metrics (`door_metrics`, besides the walk's): door angles against the pass angle, grasp times
-and distances, the online behaviour sequence and its agreement with the executed one, reward
+and distances, the online behaviour sequence and its agreement with the executed one (filtered,
+and the selector's own as ``*_unfiltered``), reward
 means per behaviour and episode (eq. 4.10), the executed motion's rewards, ``fell``.
 Derivations and findings: docs/chapter4.md#the-door-in-contact
 """
@@ -26,7 +30,11 @@ from pydrake.multibody.tree import ModelInstanceIndex, RevoluteJoint
 from hoap_drake.errors import ConfigError, DataError, HoapDrakeError, require_number
 from hoap_drake.learning.door.config import DoorLearnConfig
 from hoap_drake.learning.door.plan import DoorPlan, load_door_plan
-from hoap_drake.learning.door.selector import AddBehaviourSelector, SelectorMatrix
+from hoap_drake.learning.door.selector import (
+    AddBehaviourFilter,
+    AddBehaviourSelector,
+    SelectorMatrix,
+)
 from hoap_drake.learning.door.task import DoorTask as DoorTaskModel
 from hoap_drake.robot.hoap3 import GRASP_POINT_H, hand_link_name, posture, posture_vector
 from hoap_drake.scenarios.door_control import (
@@ -81,6 +89,8 @@ class DoorTask:
         `door_control.PULL_ARM_MODES`.
       pass_margin: the clearance the robot needs on top of its width to pass the door, m (the
         simulation's criterion; the learning's own margin is ``learning.pass_margin``).
+      selector_period: the update period of the selector's temporal model (`BehaviourFilter`),
+        s.
       learning: the door learning's settings (`hoap-drake door learn --config` reads them too);
         its seed is derived from the scenario's ``random_seed`` (`learning_config`).
     """
@@ -99,6 +109,7 @@ class DoorTask:
     reach_gain: float = 10.0
     pull_arm: str = "passive"
     pass_margin: float = 0.02
+    selector_period: float = 0.01
     learning: DoorLearnConfig = dataclasses.field(default_factory=DoorLearnConfig)
 
 
@@ -146,6 +157,7 @@ def validate(scenario, where: str) -> None:
     for field, hi, unit in (("grasp_tolerance", 0.1, "m"), ("reach_gain", 1000.0, "1/s"),
                             ("pass_margin", 0.5, "m")):
         require_number(getattr(d, field), f"{where}.{field}", 0.0, hi, lo_open=True, unit=unit)
+    require_number(d.selector_period, f"{where}.selector_period", 0.0, 0.1, lo_open=True, unit="s")
     if d.plan and not Path(d.plan).expanduser().is_file():
         raise ConfigError(f"{where}.plan {d.plan!r} is not a file; give a DoorPlan from "
                           "`hoap-drake door learn --out DIR` (DIR/plan_innovation.json) or '' to "
@@ -320,12 +332,14 @@ def smooth_poses(poses: np.ndarray, passes: int = SMOOTHING_PASSES) -> np.ndarra
     return P
 
 
-def door_walks(plan: DoorPlan, d) -> tuple[FootstepSequence, DoorTimeline]:
+def door_walks(plan: DoorPlan, d, *, before=None) -> tuple[FootstepSequence, DoorTimeline]:
     """The approach and pull-back footstep plans chained, and the task's timeline.
 
     Both walks go through the plan's COM poses, smoothed (`smooth_poses`), by
     `plan_through_poses`: the body keeps each pose's yaw, so the pull-back steps backwards,
-    sideways and turning with the door.
+    sideways and turning with the door. `before`: footstep plans walked first (e.g. to the
+    door's approach pose); the approach then starts from their final feet and the timeline
+    from their end.
     """
     gait = d.gait
     reach_T = plan["grasp"].duration
@@ -338,26 +352,37 @@ def door_walks(plan: DoorPlan, d) -> tuple[FootstepSequence, DoorTimeline]:
                             f"{com[-1].round(3)}); the plan must walk in {name}")
     a_com, b_com = smooth_poses(a_com), smooth_poses(b_com)
     gait_a = dataclasses.replace(gait, final_hold=reach_T + d.reach_settle)
-    approach = plan_through_poses(a_com, gait_a, first_swing=_first_swing(a_com))
+    before = list(before or [])
+    approach = plan_through_poses(a_com, gait_a, first_swing=_first_swing(a_com),
+                                  initial_feet=before[-1].final_feet() if before else None)
     gait_b = dataclasses.replace(gait, initial_hold=d.pull_initial_hold,
                                  final_hold=d.release_settle + release_T + d.final_hold)
     pull = plan_through_poses(b_com, gait_b, first_swing=_first_swing(b_com),
                               initial_feet=approach.final_feet())
-    seq = FootstepSequence([approach, pull])
-    t_grasp = approach.duration - gait_a.final_hold
-    t_pull = approach.duration
-    t_release = approach.duration + pull.duration - gait_b.final_hold + d.release_settle
-    timeline = DoorTimeline(0.0, t_grasp, reach_T, t_pull, t_release, release_T, seq.duration,
+    seq = FootstepSequence(before + [approach, pull])
+    t0 = float(sum(p.duration for p in before))
+    t_grasp = t0 + approach.duration - gait_a.final_hold
+    t_pull = t0 + approach.duration
+    t_release = t0 + approach.duration + pull.duration - gait_b.final_hold + d.release_settle
+    timeline = DoorTimeline(t0, t_grasp, reach_T, t_pull, t_release, release_T, seq.duration,
                             d.release_settle)
     return seq, timeline
+
+
+def timeline_durations(timeline: DoorTimeline) -> np.ndarray:
+    """Each behaviour's duration on the timeline (s, `BEHAVIOURS` order): the expected
+    durations of the selector's temporal model."""
+    t = [timeline.approach, timeline.grasp, timeline.pull_back, timeline.release, timeline.end]
+    return np.diff(t)
 
 
 def build(station: Station, scenario, prepared: DoorPrepared) -> DoorHandles:
     """The walking stack, the arm controller, the task state and the online selector.
 
     Logs, besides the walk's signals: ``xi`` (the task state), ``behaviour_executed``,
-    ``behaviour_selected``, ``behaviour_probabilities``, ``hand_position``, ``hand_target``,
-    ``door_state`` (hinge angle, rad, and rate).
+    ``behaviour_selected`` (the temporal model's), ``behaviour_selected_unfiltered`` (the
+    selector's own), ``behaviour_probabilities`` (the selector's), ``behaviour_belief`` (the
+    filter's), ``hand_position``, ``hand_target``, ``door_state`` (hinge angle, rad, and rate).
     """
     d = scenario.task
     plan = prepared.plan
@@ -404,7 +429,11 @@ def build(station: Station, scenario, prepared: DoorPrepared) -> DoorHandles:
     }
     selector = AddBehaviourSelector(builder, prepared.selector)
     builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
-    ports["behaviour_selected"] = selector.GetOutputPort("behaviour")
+    behaviour_filter = AddBehaviourFilter(builder, selector, timeline_durations(timeline),
+                                          d.selector_period)
+    ports["behaviour_selected"] = behaviour_filter.GetOutputPort("behaviour")
+    ports["behaviour_belief"] = behaviour_filter.GetOutputPort("belief")
+    ports["behaviour_selected_unfiltered"] = selector.GetOutputPort("behaviour")
     ports["behaviour_probabilities"] = selector.GetOutputPort("probabilities")
 
     grasp = DoorGrasp(plant, station.added,
@@ -436,4 +465,5 @@ def plots(handles, logs: dict, plots_dir) -> list:
 
 
 __all__ = ["DoorTask", "build", "prepare", "AddGraspConstraint", "DoorHandles", "DoorGrasp",
-           "door_walks", "smooth_poses", "door_pass_angle", "learning_config"]
+           "door_walks", "smooth_poses", "door_pass_angle", "learning_config",
+           "timeline_durations"]

@@ -2,10 +2,12 @@
 
 ``door_metrics``: door angles against the pass angle, grasp times and distances, the hand-knob
 distance while grasped, the online selector's behaviour sequence (runs shorter than
-`MIN_RUN_S` left out) and its agreement with the executed behaviour, the reward means per
+`MIN_RUN_S` left out) and its agreement with the executed behaviour, for the selector's temporal
+model (the selected behaviour) and for the selector alone (``*_unfiltered``), the reward means per
 behaviour and episode as the learning scored the plans (eq. 4.10) and of the executed motion
 (eq. 4.15-4.18). ``door_plots``: the door angle and behaviours over time, the top view, the
-selector's probabilities. Definitions: docs/chapter4.md#the-door-in-contact
+selector's probabilities and the temporal model's belief. Definitions:
+docs/chapter4.md#the-door-in-contact
 """
 
 import math
@@ -80,15 +82,27 @@ def door_metrics(handles, logs: dict) -> dict:
         out["hand_knob_max_distance_m"] = float(gap[held].max()) if held.any() else None
     if door.task is not None:
         out["executed_reward_mean"] = executed_rewards(door.task, logs, executed)
-    if "behaviour_selected" in logs:
-        selected = np.rint(logs["behaviour_selected"][:, 0]).astype(int)
-        out["behaviour_sequence"] = behaviour_sequence(selected, t)
-        out["behaviour_sequence_raw"] = [BEHAVIOURS[b] for b, _, _ in _runs(selected, t)]
-        out["selector_agreement"] = float(np.mean(selected == executed))
-        out["selector_agreement_by_behaviour"] = {
-            BEHAVIOURS[b]: float(np.mean(selected[executed == b] == b))
-            for b in range(4) if np.any(executed == b)}
+    for key, suffix in (("behaviour_selected", ""),
+                        ("behaviour_selected_unfiltered", "_unfiltered")):
+        if key in logs:
+            out.update({k + suffix: v for k, v in
+                        selection_metrics(logs[key][:, 0], executed, t).items()})
     return out
+
+
+def selection_metrics(selected, executed, t) -> dict:
+    """``behaviour_sequence`` (runs shorter than `MIN_RUN_S` left out), ``behaviour_sequence_raw``
+    (every run), ``selector_agreement`` (the fraction of samples whose selected behaviour is the
+    executed one) and ``selector_agreement_by_behaviour`` of a selected-behaviour series."""
+    selected = np.rint(np.asarray(selected)).astype(int)
+    return {
+        "behaviour_sequence": behaviour_sequence(selected, t),
+        "behaviour_sequence_raw": [BEHAVIOURS[b] for b, _, _ in _runs(selected, t)],
+        "selector_agreement": float(np.mean(selected == executed)),
+        "selector_agreement_by_behaviour": {
+            BEHAVIOURS[b]: float(np.mean(selected[executed == b] == b))
+            for b in range(4) if np.any(executed == b)},
+    }
 
 
 def executed_rewards(task, logs: dict, executed: np.ndarray) -> dict:
@@ -156,6 +170,8 @@ def door_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
     ax.set_xlabel("t (s)")
     ax.set_ylabel("door angle (deg)")
     ax.legend(loc="center left", fontsize=8)
+    ax.set_title(f"door angle (max {alpha.max():.1f} deg, final {alpha[-1]:.1f} deg) and the "
+                 "behaviours' start times (fig. 4.10)", fontsize=9)
     paths.append(save_figure_atomic(fig, plots_dir / "door_angle.png"))
     plt.close(fig)
 
@@ -166,14 +182,19 @@ def door_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
     for name in ("approach", "pull_back"):
         c = door.plan[name].sample(np.linspace(0, door.plan[name].duration, 100))
         ax.plot(c[:, 0], c[:, 1], "--", lw=0.8, label=f"COM plan ({name})")
-    for a in np.radians(np.linspace(0, max(alpha.max(), 1.0), 4)):
-        ax.plot([0, PANEL_WIDTH * math.cos(a)], [0, PANEL_WIDTH * math.sin(a)],
-                color="saddlebrown",
-                lw=2, alpha=0.5)
+    angles = np.linspace(0, max(alpha.max(), 1.0), 4)
+    for k, a in enumerate(np.radians(angles)):
+        end = PANEL_WIDTH * np.array([math.cos(a), math.sin(a)])
+        ax.plot([0, end[0]], [0, end[1]], color="saddlebrown", lw=2, alpha=0.3 + 0.2 * k,
+                label="door panel (hinge at the origin)" if k == 0 else None)
+        ax.annotate(f"{angles[k]:.0f} deg", end, xytext=(4, 2), textcoords="offset points",
+                    fontsize=7, color="saddlebrown")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m, door frame)")
     ax.set_ylabel("y (m)")
     ax.legend(fontsize=7)
+    ax.set_title("top view: COM and hand, simulated and planned; the panel at 4 angles",
+                 fontsize=9)
     paths.append(save_figure_atomic(fig, plots_dir / "door_top_view.png"))
     plt.close(fig)
 
@@ -181,11 +202,22 @@ def door_plots(handles, logs: dict, plots_dir: Path) -> list[Path]:
         fig, ax = plt.subplots(figsize=(7, 3.5))
         for b, name in enumerate(BEHAVIOURS):
             ax.plot(t, logs["behaviour_probabilities"][:, b], label=name)
-        ax.step(t, logs["behaviour_executed"][:, 0] / 3.0, "k", lw=0.8, where="post",
-                label="executed (index / 3)")
+        # The behaviours (executed, selected) on their own axis, named.
+        named = ax.twinx()
+        named.step(t, logs["behaviour_executed"][:, 0], "k", lw=0.8, where="post",
+                   label="executed behaviour (right axis)")
+        if "behaviour_selected" in logs:
+            named.step(t, logs["behaviour_selected"][:, 0], "r--", lw=0.8, where="post",
+                       label="selected, HMM filter (right axis)")
+        named.set_ylim(-0.3, len(BEHAVIOURS) - 0.7)
+        named.set_yticks(range(len(BEHAVIOURS)), BEHAVIOURS, fontsize=7)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("P(b | s)")
-        ax.legend(fontsize=7)
+        lines, labels = ax.get_legend_handles_labels()
+        more, more_labels = named.get_legend_handles_labels()
+        ax.legend(lines + more, labels + more_labels, fontsize=7, loc="center left")
+        ax.set_title("online behaviour selector: probabilities (eq. 4.11-4.12) and behaviours",
+                     fontsize=9)
         paths.append(save_figure_atomic(fig, plots_dir / "door_selector.png"))
         plt.close(fig)
     return paths

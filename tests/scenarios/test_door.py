@@ -65,15 +65,28 @@ def test_door_angle_matches_the_hand_estimate_while_grasped(door_run):
 
 
 def test_online_selector_follows_the_task(door_run):
+    """The selector alone goes back and forth between neighbouring behaviours; its temporal
+    model (the HMM forward filter) selects the executed sequence, every run of it, and agrees
+    with the executed behaviour on more samples."""
     summary, logs = door_run
     m = summary["metrics"]
-    seq = m["behaviour_sequence"]
-    assert seq[0] == "approach" and seq[-1] == "release"
-    it = iter(seq)
+    assert m["behaviour_sequence_raw"] == list(BEHAVIOURS)      # every run, no minimum length
+    assert m["behaviour_sequence"] == list(BEHAVIOURS)
+    raw = m["behaviour_sequence_unfiltered"]
+    assert raw[0] == "approach" and raw[-1] == "release"
+    it = iter(raw)
     assert all(b in it for b in BEHAVIOURS)  # the four behaviours appear in order
-    assert m["selector_agreement"] > 0.75
+    assert m["selector_agreement_unfiltered"] > 0.75
+    assert m["selector_agreement"] > m["selector_agreement_unfiltered"] + 0.03
     p = logs["behaviour_probabilities"]
     np.testing.assert_allclose(p.sum(axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(logs["behaviour_belief"].sum(axis=1), 1.0, atol=1e-9)
+    # The selected behaviour is the belief's argmax, and it never goes back.
+    selected = logs["behaviour_selected"][:, 0]
+    np.testing.assert_array_equal(selected, np.argmax(logs["behaviour_belief"], axis=1))
+    assert np.all(np.diff(selected) >= 0)
+    np.testing.assert_array_equal(logs["behaviour_selected_unfiltered"][:, 0],
+                                  np.argmax(p, axis=1))
 
 
 def _door_yaml(tmp_path, **door):
