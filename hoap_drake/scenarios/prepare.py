@@ -84,8 +84,11 @@ class PrepareContext:
     quiet: bool = True
 
     def cached(self, kind: str, inputs: Any, compute: Callable[[], Any]) -> Any:
-        """``compute()``, or its stored result for the same `kind` and `inputs`."""
+        """``compute()``, or its stored result for the same `kind` and `inputs`; either is
+        announced on the ``hoap_drake.progress`` logger (the CLI's phase lines)."""
+        progress = logging.getLogger("hoap_drake.progress")
         if self.cache_dir is None:
+            progress.info("%s: computing (no cache)", kind.replace("_", " "))
             return compute()
         key = inputs_hash(inputs)
         path = Path(self.cache_dir) / kind / f"{key}.pickle"
@@ -94,9 +97,12 @@ class PrepareContext:
                 with path.open("rb") as f:
                     value = pickle.load(f)
                 log.info("%s: reused %s", kind, path)
+                progress.info("%s: from the cache", kind.replace("_", " "))
                 return value
             except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as e:
                 log.warning("%s: ignoring the unreadable cache file %s (%s)", kind, path, e)
+        progress.info("%s: computing (not in the cache yet; kept for the next run)",
+                      kind.replace("_", " "))
         value = compute()
         try:
             write_bytes_atomic(path, pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))

@@ -1,0 +1,116 @@
+"""Makes the README's pictures (docs/figures/*.png) from a run's own outputs.
+
+- ``door_frame.png``: a frame of the door run as its recording frames it (the scenario's
+  ``view``: camera offset and target, following the pelvis), rendered headless by Drake's VTK
+  `RgbdSensor` (`CameraConfig`) from the same scene (the scenario's directives: HOAP-3, the floor,
+  the door), posed from the run's ``logs.npz`` (HOAP-3's state and the door's hinge angle) at
+  the time of the largest door angle;
+- ``door_angle.png``: the run's own plot (``plots/door_angle.png``), copied;
+- ``perceive_segmentation.png``: ``hoap-drake perceive`` on the shipped example cloud
+  (``data/examples/room.ply``), its segmentation plot, copied.
+
+Run from the repository after the main job (``bash scripts/bootstrap.sh run`` writes out/door/):
+
+    .venv/bin/python scripts/make_readme_figures.py [--run out/door] [--out docs/figures]
+"""
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig
+
+from hoap_drake.perception.camera import camera_rotation_looking
+from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
+from hoap_drake.scenarios.station import AddPlantFromDirectives
+
+REPO = Path(__file__).resolve().parents[1]
+WIDTH, HEIGHT, FOV_Y_DEG = 960, 600, 45.0
+
+
+def render_frame(scenario, logs, k: int) -> np.ndarray:
+    """The RGB image (H x W x 3, uint8) of the scenario's scene at log sample `k`, seen from its
+    recording's view."""
+    from pydrake.common.schema import Transform
+    from pydrake.geometry import RenderEngineVtkParams, Rgba
+
+    builder = DiagramBuilder()
+    plant, scene_graph, _ = AddPlantFromDirectives(builder, scenario.plant_config,
+                                                   scenario.directives)
+    model = plant.GetModelInstanceByName(scenario.robot.model_instance)
+    x = logs["state"][k]
+    pelvis = x[4:7]                         # the floating base's position (after its quaternion)
+    view = scenario.view
+    target = np.array(view.target, dtype=float)
+    if view.follow:
+        target[:2] += pelvis[:2]
+    eye = target + np.array(view.camera_offset, dtype=float)
+    X_WC = RigidTransform(camera_rotation_looking(target - eye), eye)
+    camera = CameraConfig(name="readme", width=WIDTH, height=HEIGHT, fps=10.0, depth=False,
+                          rgb=True, renderer_name="readme_vtk",
+                          renderer_class=RenderEngineVtkParams(),
+                          background=Rgba(0.93, 0.95, 0.98, 1.0),
+                          focal=CameraConfig.FovDegrees(y=FOV_Y_DEG), X_PB=Transform(X_WC))
+    ApplyCameraConfig(camera, builder, plant=plant, scene_graph=scene_graph)
+    sensor = builder.GetSubsystemByName("rgbd_sensor_readme")
+    diagram = builder.Build()
+    root = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(root)
+    plant.SetPositionsAndVelocities(plant_context, model, x)
+    if "door_state" in logs:
+        door = plant.GetModelInstanceByName(scenario.task.door_model)
+        plant.GetJointByName("hinge", door).set_angle(plant_context,
+                                                      float(logs["door_state"][k, 0]))
+    image = sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(root))
+    return np.asarray(image.data)[:, :, :3].copy()
+
+
+def main() -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--run", default="out/door", help="a door run's output folder")
+    parser.add_argument("--out", default=str(REPO / "docs" / "figures"), help="where to write")
+    args = parser.parse_args()
+    run, out = Path(args.run), Path(args.out)
+    if not (run / "logs.npz").is_file():
+        print(f"{run}/logs.npz not found: run the main job first (bash scripts/bootstrap.sh run)",
+              file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = load_scenario(SIMS_DIR / "door.yaml")
+    logs = dict(np.load(run / "logs.npz"))
+    k = int(np.argmax(logs["door_state"][:, 0]))
+    rgb = render_frame(scenario, logs, k)
+    fig = plt.figure(figsize=(WIDTH / 100, HEIGHT / 100), dpi=100)
+    ax = fig.add_axes([0, 0, 1, 1])
+    ax.imshow(rgb)
+    ax.axis("off")
+    ax.text(12, 28, f"door run, t = {logs['t'][k]:.2f} s: door at "
+            f"{np.degrees(logs['door_state'][k, 0]):.1f} deg (Drake VTK RgbdSensor)",
+            fontsize=12, color="0.15")
+    fig.savefig(out / "door_frame.png")
+    plt.close(fig)
+    shutil.copyfile(run / "plots" / "door_angle.png", out / "door_angle.png")
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([str(Path(sys.executable).parent / "hoap-drake"), "perceive",
+                        str(REPO / "data/examples/room.ply"), "--pose",
+                        str(REPO / "data/examples/room_camera.yaml"), "--out", f"{tmp}/p"],
+                       check=True)
+        shutil.copyfile(f"{tmp}/p/plots/segmentation.png", out / "perceive_segmentation.png")
+    for name in ("door_frame.png", "door_angle.png", "perceive_segmentation.png"):
+        print(f"wrote {out / name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
