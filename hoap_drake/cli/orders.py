@@ -22,8 +22,8 @@ The world (objects, their poses, where the robot stands to use them):
   without --scenario: the {DEFAULT_SCENE} scenario's scene (sims/{DEFAULT_SCENE}.yaml) with its
   ground truth: the door's and chair's poses from its directives, the obstacles' true boxes;
   with --scenario NAME: that scenario's perceived environment if its task perceives the room
-  (the perception task: its camera frames are rendered through the front end, a few seconds),
-  else its scene's ground truth.
+  (the perception task: its camera frames are rendered through the front end, a few seconds;
+  a task module offering perceived_environment(scenario)), else its scene's ground truth.
 The door's approach pose is the door plan's (--door-plan FILE: a `hoap-drake door learn`
 output's plan_innovation.json); without one, the door learning's robot_start (where every learned
 plan's approach starts). The pose after the stand-up comes from the seated robot of the scenario
@@ -54,12 +54,19 @@ def _world(args):
     from hoap_drake.scenarios.order_world import perceived_world, scene_world
     from hoap_drake.scenarios.perception import PerceptionTask
 
+    from hoap_drake.scenarios.tasks import task_module
+
     door_plan = load_door_plan(Path(args.door_plan)) if args.door_plan else None
     name, path = resolve_scenario(args.scenario or DEFAULT_SCENE)
     scenario = load_scenario(path)
     validate_scenario(scenario, str(path))
     if args.scenario and isinstance(scenario.task, PerceptionTask):
         return perceived_world(scenario, name, door_plan=door_plan)
+    # A task that perceives the room itself offers `perceived_environment(scenario)`.
+    perceive = getattr(task_module(scenario.task), "perceived_environment", None)
+    if args.scenario and perceive is not None:
+        return scene_world(scenario, environment=perceive(scenario), door_plan=door_plan,
+                           name=name)
     return scene_world(scenario, door_plan=door_plan, name=name)
 
 
