@@ -234,10 +234,11 @@ def _from_json(path: Path, text: str) -> Environment:
         raise DataError(f"{path}: version {data['version']!r} is not the supported version "
                         f"{FORMAT_VERSION}")
     floor_d = get(data, "floor", "the file")
+    normal = vec(get(floor_d, "normal", "floor"), 3, "floor.normal")
+    offset = float(vec([get(floor_d, "offset", "floor")], 1, "floor.offset")[0])
+    inliers = count(floor_d, "inliers", "floor")
     try:
-        floor = Plane(vec(get(floor_d, "normal", "floor"), 3, "floor.normal"),
-                      float(vec([get(floor_d, "offset", "floor")], 1, "floor.offset")[0]),
-                      count(floor_d, "inliers", "floor"))
+        floor = Plane(normal, offset, inliers)
     except DataError as e:
         raise DataError(f"{path}: floor: {e}") from e
     b = data.get("bounds")
