@@ -2,7 +2,8 @@
 
 The thesis solves every optimisation of chapters 3-5 with Differential Evolution (Storn and
 Price 1997). A problem is posed as a ``MathematicalProgram`` (bounded variables, costs,
-constraints) and solved by ``scipy.optimize.differential_evolution``:
+constraints) and solved by scipy's Differential Evolution (its solver driven one generation at a
+time, as ``differential_evolution`` drives it):
 
 - ``solve_de(prog, DeOptions)`` -> ``DeResult``; raises ``InfeasibleProgramError`` when the
   best final candidate violates a constraint (``require_feasible=False`` returns it instead).
@@ -11,10 +12,13 @@ constraints) and solved by ``scipy.optimize.differential_evolution``:
 - ``program_bounds``, ``evaluate_population``: the search box and the population's costs and
   violations.
 - ``refine_with_nlp``: SNOPT / IPOPT from the DE answer -> ``RefineResult``.
+- ``DeOptions.checkpoint``: the run's state saved atomically every generation; a run resumes
+  from it and ends bit for bit as the uninterrupted one.
 
 Every variable needs finite bounds (``ConfigError`` otherwise); seeds are explicit.
 
-Derivations and findings: docs/optimisation.md#differential-evolution-adapter
+Derivations and findings: docs/optimisation.md#differential-evolution-adapter,
+docs/optimisation.md#checkpoint-and-resume
 """
 
 from __future__ import annotations
