@@ -23,6 +23,7 @@ from pathlib import Path
 
 from hoap_drake.errors import ConfigError, HoapDrakeError
 from hoap_drake.io import check_output_dir, write_text_atomic
+from hoap_drake.parallel import add_executor_arguments
 
 #: The main job: the richest scenario that works today.
 MAIN_SCENARIO = "door"
@@ -57,6 +58,8 @@ def _cmd_run(args) -> int:
     from hoap_drake.scenarios.runner import RunOptions, run_scenario
     from hoap_drake.scenarios.tasks import task_module
 
+    if args.layouts is not None:
+        return _cmd_run_layouts(args)
     name, scenario = load_with_overrides(args.scenario, seed=args.seed, sets=args.set)
     module = task_module(scenario.task)
     stop_at = None
@@ -84,6 +87,37 @@ def _cmd_run(args) -> int:
         summary = run_scenario(scenario, name, out, quiet=args.quiet, options=options)
     print(run_line(name, summary, out))
     return 0 if summary["success"] else 1
+
+
+def _cmd_run_layouts(args) -> int:
+    """``run whole_task --layouts N --seed S``: N rooms drawn from seed S (the scenario's own
+    random_seed, which seeds the learning, stays), run through the executor."""
+    from hoap_drake.parallel import executor_from_args
+    from hoap_drake.scenarios.layouts import run_layouts
+    from hoap_drake.scenarios.whole_task import WholeTask
+
+    name, scenario = load_with_overrides(args.scenario, sets=args.set)
+    if not isinstance(scenario.task, WholeTask):
+        raise ConfigError(f"--layouts: scenario {name} is not a whole task (its task is "
+                          f"{type(scenario.task).__name__}); give whole_task")
+    if args.duration is not None:
+        raise ConfigError("--layouts: --duration cannot cut layout runs short; remove it")
+    out = Path(args.out) if args.out else Path("out") / f"{name}_layouts"
+    check_output_dir(out, "--out", replace=True)
+
+    def progress(row):
+        if not args.quiet:
+            print(f"layout {row['layout']}: "
+                  + ("succeeded" if row["success"] else f"FAILED: {row.get('failure') or row.get('error')}"),
+                  file=sys.stderr, flush=True)
+
+    with executor_from_args(args) as executor:
+        summary = run_layouts(scenario, out, args.layouts, args.seed or 0, executor,
+                              progress=progress)
+    ok = sum(1 for r in summary["rows"] if r["success"])
+    print(f"{name}: {ok} of {args.layouts} layouts succeeded (success rate "
+          f"{summary['success_rate']:.0%}); tables in {out}/layouts.csv and layouts.json")
+    return 0
 
 
 @contextlib.contextmanager
@@ -309,6 +343,10 @@ def add_subcommands(sub) -> None:
                           "reusing its cached result")
     run.add_argument("--quiet", action="store_true",
                      help="no progress bar and no phase lines (only the final line)")
+    run.add_argument("--layouts", type=int, metavar="N",
+                     help="whole_task only: run N rooms drawn at random (obstacles moved, a "
+                          "passage kept; --seed S seeds the draw), writing layouts.csv / .json")
+    add_executor_arguments(run, "the layouts' runs")
     run.set_defaults(func=_cmd_run)
 
     sub.add_parser("list", help="list the shipped scenarios").set_defaults(func=_cmd_list)
