@@ -132,6 +132,7 @@ def short_run(tmp_path_factory):
     return summary, dict(np.load(out / "logs.npz")), out
 
 
+@pytest.mark.slow
 def test_a_short_dance_in_contact(short_run):
     summary, logs, out = short_run
     m = summary["metrics"]
@@ -155,20 +156,23 @@ def test_a_short_dance_in_contact(short_run):
         assert (out / "plots" / f).is_file()
 
 
+@pytest.mark.slow
 def test_the_human_skeleton_is_in_the_scene_graph():
     from hoap_drake.scenarios.runner import BuildScenarioDiagram
 
-    s = _scenario("task.primitive=b_opening")
-    handles = BuildScenarioDiagram(s, None)
+    s = _scenario("task.primitive=walk_arm_swing")
+    handles = BuildScenarioDiagram(s, None, context=PrepareContext(simulate=None,
+                                                                   cache_dir=None))
     sg = handles.scene_graph
     context = sg.GetMyContextFromRoot(handles.diagram.CreateDefaultContext())
     inspector = sg.model_inspector()
     names = [inspector.GetName(g) for g in inspector.GetAllGeometryIds()]
-    assert sum(n.startswith("dance.human_skeleton::tag_") for n in names) == 12
+    assert sum(n.startswith("tag_") for n in names) == 12
+    assert sum(n.startswith("bone_") for n in names) == 11
     # The tags sit beside the robot: offset by skeleton_offset from the scaled targets.
     q = sg.get_query_output_port().Eval(context)
     ids = [g for g in inspector.GetAllGeometryIds()
-           if inspector.GetName(g) == "dance.human_skeleton::tag_r_hand"]
+           if inspector.GetName(g) == "tag_r_hand"]
     p = q.GetPoseInWorld(inspector.GetFrameId(ids[0])).translation()
     target = handles.task.motion.targets[0, TAG_NAMES.index("r_hand")]
     assert np.allclose(p, target + s.task.skeleton_offset, atol=1e-9)
