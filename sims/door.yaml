@@ -33,6 +33,16 @@ directives:
 visualization:
   publish_period: 0.03125
   publish_contacts: true
+# The recording's camera (hoap_drake/scenarios/visualization.py ViewConfig): from the robot's
+# left and behind (+x, +y: the side the door opens to, never behind the panel), looking at a
+# point 0.2 m ahead of the pelvis towards the door, following the pelvis; contact forces at
+# 4 mm per N.
+view:
+  camera_offset: [0.85, 0.6, 0.3]
+  target: [-0.05, -0.2, 0.35]
+  follow: true
+  contact_force_scale: 0.004
+  contact_force_threshold: 0.5
 log_period: 0.01
 robot:
   model_instance: hoap3
