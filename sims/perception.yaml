@@ -55,6 +55,12 @@ directives:
 visualization:
   publish_period: 0.05
   publish_contacts: false
+# The recording's camera (hoap_drake/scenarios/visualization.py ViewConfig): the whole room
+# from high above its south side (the walls hide little), fixed.
+view:
+  camera_offset: [0.5, -1.1, 3.0]
+  target: [0.0, 0.0, 0.1]
+  follow: false
 record: true
 task: !PerceptionTask
   obstacles: [chair, box_large, box_medium, box_small, box_flat, bucket]

@@ -40,6 +40,7 @@ from hoap_drake.perception.ground_truth import compare_boxes, floor_errors, true
 from hoap_drake.perception.pipeline import PipelineConfig
 from hoap_drake.planning.com_path import HOAP3_FOOTPRINT_RADIUS, PathConfig
 from hoap_drake.scenarios.station import AddPlantFromDirectives, make_meshcat
+from hoap_drake.scenarios.visualization import initial_camera
 from hoap_drake.scenarios.task_defaults import (  # noqa: F401  (the task interface)
     no_references as references,
     no_preparation as prepare,
@@ -181,6 +182,7 @@ def BuildPerceptionDiagram(s, meshcat=None) -> PerceptionHandles:
     if meshcat is not None:
         ApplyVisualizationConfig(s.visualization, builder, lcm_buses=buses, plant=plant,
                                  scene_graph=scene_graph, meshcat=meshcat)
+        initial_camera(meshcat, s.view)  # the room from the scenario's view (no follow)
     diagram = builder.Build()
     diagram.set_name("perception")
     return PerceptionHandles(plant, scene_graph, sensor, noise, front, diagram)
