@@ -17,7 +17,9 @@ xi = x + v / omega on the planned support polygon's edge along the push, from th
 state at the push (an impulse taken as instantaneous): J = m (omega (d_edge - x0) - v0).
 
 The runs are deterministic (the scenario's seed, noise included), so one run per impulse; the
-bisection stops at `TOLERANCE`. Runs go on two processes (`hoap_drake.parallel`).
+bisection starts at the LIPM bound, grows its bracket by `GROWTH` while the robot survives,
+and stops at `TOLERANCE`; a run ends `AFTER_PUSH` after the push. Runs go on two processes
+(`hoap_drake.parallel`).
 """
 
 import math
@@ -31,10 +33,13 @@ __all__ = ["CASES", "DIRECTIONS", "run_benchmarks", "table_rows", "survives", "l
 #: Push duration, s.
 PUSH_DURATION = 0.1
 #: The bisection's resolution, N s.
-TOLERANCE = 0.05
-#: Where the bisection's first falling push is looked for, N s.
-START_HI = 2.0
+TOLERANCE = 0.1
+#: Above the largest impulse, bisection grows its bracket by this factor; it starts from the
+#: LIPM bound (rounded to TOLERANCE) and gives up at MAX_HI, N s.
+GROWTH = 1.5
 MAX_HI = 16.0
+#: A run ends this long after the push (every fall seen came within 1.6 s), s.
+AFTER_PUSH = 2.0
 DIRECTIONS = {"lateral": (0.0, 1.0), "forward": (1.0, 0.0)}
 CASES = ("standing", "single", "double")
 STANDING_HOLD = 2.0
@@ -82,6 +87,8 @@ def push_scenario(case: str, direction: str, impulse: float, stabiliser: bool, *
         scenario.disturbances = [push(t, [impulse * ux, impulse * uy, 0.0],
                                       duration=PUSH_DURATION)]
     validate_scenario(scenario, f"push {case} {direction}")
+    # Validated with the whole plan; run until AFTER_PUSH past the push.
+    scenario.simulation_duration = min(scenario.simulation_duration, t + AFTER_PUSH)
     return scenario
 
 
@@ -130,12 +137,13 @@ def lipm_bound(case: str, direction: str) -> dict:
             "mass_kg": mass, "omega_1_s": omega, "support": phase.kind}
 
 
-def _bisect(executor, cases) -> dict:
+def _bisect(executor, cases, start: dict) -> dict:
     """The largest survived impulse of every (case, direction, stabiliser), bisected together:
-    each round runs one impulse of each unfinished bracket on the executor."""
+    each round runs one impulse of each unfinished bracket on the executor, the first at
+    `start[key]`."""
     brackets = {key: [0.0, None] for key in cases}  # survived, fell
     history = {key: [] for key in cases}
-    trial = {key: START_HI for key in cases}
+    trial = dict(start)
     while True:
         pending = [key for key, (lo, hi) in brackets.items()
                    if hi is None or hi - lo > TOLERANCE]
@@ -155,7 +163,7 @@ def _bisect(executor, cases) -> dict:
             else:
                 brackets[key][1] = impulse
             lo, hi = brackets[key]
-            trial[key] = 2 * lo if hi is None else 0.5 * (lo + hi)
+            trial[key] = GROWTH * lo if hi is None else 0.5 * (lo + hi)
     return {key: {"survived_N_s": lo, "fell_N_s": hi,
                   "runs": [[j, f] for j, f in history[key]]}
             for key, (lo, hi) in brackets.items()}
@@ -166,12 +174,15 @@ def run_benchmarks(repeats: int = 1, cases=CASES, directions=tuple(DIRECTIONS),
     """The push table of the module docstring. `repeats` is ignored (the runs are
     deterministic)."""
     keys = [(c, d, s) for c in cases for d in directions for s in (False, True)]
+    bounds = {(c, d): lipm_bound(c, d) for c in cases for d in directions}
+    start = {(c, d, s): max(TOLERANCE, round(bounds[(c, d)]["bound_N_s"] / TOLERANCE) * TOLERANCE)
+             for c, d, s in keys}
     with make_executor("processes", workers) as executor:
-        found = _bisect(executor, keys)
+        found = _bisect(executor, keys, start)
     rows = []
     for c in cases:
         for d in directions:
-            bound = lipm_bound(c, d)
+            bound = bounds[(c, d)]
             rows.append({"case": c, "direction": d, "lipm": bound,
                          "off": found[(c, d, False)], "on": found[(c, d, True)]})
     return {"tolerance_N_s": TOLERANCE, "push_duration_s": PUSH_DURATION, "rows": rows}
