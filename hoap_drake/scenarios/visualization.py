@@ -13,13 +13,12 @@ draws a walking plan's soles with them, and `draw_task_scene` (called by `BuildS
 walking task's footsteps.
 """
 
-
 import dataclasses
 
 import numpy as np
 from pydrake.common.cpp_param import List
 from pydrake.common.value import Value
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, Rgba
 from pydrake.math import RigidTransform
 from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
 from pydrake.multibody.plant import MultibodyPlant
@@ -37,8 +36,9 @@ class ViewConfig:
     """How a recording is framed and how contact forces are drawn (a scenario's ``view:``).
 
     Attributes:
-      camera_offset: the camera's position relative to its target, m (World axes); about 1 m
-        away frames the 0.6 m robot at 40 % of the picture's height (Meshcat's 75 deg field).
+      camera_offset: the camera's position relative to its target, m (World axes); 0.9 m
+        away frames the 0.6 m robot at about 36 % of the picture's height (Meshcat's 75 deg
+        vertical field of view; docs/meshes.md).
       target: the point the camera looks at, m (World); with `follow`, its x and y are an
         offset from the pelvis' x and y.
       follow: the target follows the robot's pelvis (x, y; the height stays `target[2]`) during
@@ -73,41 +73,41 @@ def validate_view(view: ViewConfig, where: str) -> None:
                    unit="N")
 
 
-def set_camera(meshcat: Meshcat, view: ViewConfig, p_WT_xy=(0.0, 0.0),
-               time_in_recording: float | None = None) -> None:
-    """Places the camera rig so that the camera looks at the view's target, its x and y
-    offset by `p_WT_xy` (the pelvis' x, y when following), m."""
-    x, y = float(p_WT_xy[0]), float(p_WT_xy[1])
+def set_camera_rig(meshcat: Meshcat, p_WR_xy, time_in_recording: float | None = None) -> None:
+    """Moves Meshcat's camera rig (the camera and its orbit target together) to (x, y) =
+    `p_WR_xy`, m, recorded at `time_in_recording` when Meshcat is recording."""
+    x, y = float(p_WR_xy[0]), float(p_WR_xy[1])
     meshcat.SetTransform(CAMERA_RIG, RigidTransform([x, y, 0.0]), time_in_recording)
 
 
-def initial_camera(meshcat: Meshcat, view: ViewConfig, p_WB_xy=(0.0, 0.0)) -> None:
-    """The camera's pose in the rig and the rig at its start: looking at the target from the
-    offset (the rig at the pelvis' start `p_WB_xy` when following, else at the origin)."""
-    target = np.array([view.target[0], view.target[1], view.target[2]])
+def initial_camera(meshcat: Meshcat, view: ViewConfig) -> None:
+    """The camera looking at the view's target from its offset, the rig at the origin (a
+    `CameraFollower` then moves the rig to the pelvis)."""
+    target = np.asarray(view.target, dtype=float)
     meshcat.SetCameraPose(target + np.asarray(view.camera_offset, dtype=float), target)
-    set_camera(meshcat, view, p_WB_xy if view.follow else (0.0, 0.0), 0.0)
+    set_camera_rig(meshcat, (0.0, 0.0))
 
 
 class CameraFollower(LeafSystem):
-    """Keeps a recording's camera on the robot: at every publish (period `publish_period`, s)
-    the camera rig moves to the pelvis' (x, y), recorded at the context's time.
+    """Keeps a recording's camera on a body: at initialization and every publish (period
+    `publish_period`, s) the camera rig moves to the (x, y) of the body `body_index`, recorded
+    at the context's time.
 
     Input ports:
       body_poses: the plant's body poses (``std::vector<RigidTransform>``, World).
     Output ports: none.
     """
 
-    def __init__(self, meshcat: Meshcat, view: ViewConfig, body_index, publish_period: float):
+    def __init__(self, meshcat: Meshcat, body_index, publish_period: float):
         super().__init__()
-        self._meshcat, self._view, self._index = meshcat, view, int(body_index)
+        self._meshcat, self._index = meshcat, int(body_index)
         self.DeclareAbstractInputPort("body_poses", Value[List[RigidTransform]]([]))
         self.DeclarePeriodicPublishEvent(publish_period, 0.0, self._publish)
         self.DeclareInitializationPublishEvent(self._publish)
 
     def _publish(self, context):
         X_WB = self.get_input_port(0).Eval(context)[self._index]
-        set_camera(self._meshcat, self._view, X_WB.translation()[:2], context.get_time())
+        set_camera_rig(self._meshcat, X_WB.translation()[:2], context.get_time())
 
 
 def AddViewToStation(builder: DiagramBuilder, view: ViewConfig, visualization,
@@ -125,7 +125,7 @@ def AddViewToStation(builder: DiagramBuilder, view: ViewConfig, visualization,
     base = plant.GetBodyByName(base_body, model)
     initial_camera(meshcat, view)
     if view.follow:
-        follower = builder.AddSystem(CameraFollower(meshcat, view, base.index(),
+        follower = builder.AddSystem(CameraFollower(meshcat, base.index(),
                                                     visualization.publish_period))
         follower.set_name("camera_follower")
         builder.Connect(plant.get_body_poses_output_port(), follower.get_input_port(0))
@@ -135,8 +135,6 @@ def draw_footstep_plan(meshcat: Meshcat, path: str, plan, *, z: float = 0.002,
                        line_width: float = 2.0) -> None:
     """A walking `FootstepPlan`'s soles as outlines (right red, left blue, under ``path/R``
     and ``path/L``) and the path of their centres as a grey line (``path/centres``)."""
-    from pydrake.geometry import Rgba
-
     for side, rgba in (("R", RIGHT_FOOT_RGBA), ("L", LEFT_FOOT_RGBA)):
         steps = [s for s in plan.steps if s.side == side]
         if steps:
