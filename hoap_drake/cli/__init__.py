@@ -110,21 +110,41 @@ def _interrupted(args, status: int) -> int:
     return status
 
 
+def _signal_status(e: BaseException) -> int | None:
+    """130 / 143 if `e` is Ctrl-C / SIGTERM, or an ImportError an interruption caused (an
+    extension module's initialisation interrupted raises "ImportError: initialization failed"
+    from it); else None."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, KeyboardInterrupt):
+            return 130
+        if isinstance(e, Terminated):
+            return 143
+        e = e.__cause__ or e.__context__
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _setup_logging(args.debug)
+    try:
+        with _sigterm_raises():  # the imports take seconds: an interruption there is a line too
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            _setup_logging(args.debug)
+    except (KeyboardInterrupt, Terminated, ImportError) as e:
+        status = _signal_status(e)
+        if status is None or "--debug" in (sys.argv[1:] if argv is None else argv):
+            raise
+        print("hoap-drake: interrupted while starting; nothing written", file=sys.stderr)
+        return status
     try:
         with _sigterm_raises():
             return args.func(args)
-    except KeyboardInterrupt:
-        if args.debug:
+    except (KeyboardInterrupt, Terminated, ImportError) as e:
+        status = _signal_status(e)
+        if status is None or args.debug:
             raise
-        return _interrupted(args, 130)
-    except Terminated:
-        if args.debug:
-            raise
-        return _interrupted(args, 143)
+        return _interrupted(args, status)
     except HoapDrakeError as e:
         if args.debug:
             raise

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from hoap_drake import cli
-from hoap_drake.errors import HoapDrakeError
+from hoap_drake.errors import HoapDrakeError, Terminated
 
 ROOT = os.geteuid() == 0 if hasattr(os, "geteuid") else False
 CLI = [sys.executable, "-c", "import sys; from hoap_drake.cli import main; sys.exit(main())"]
@@ -410,3 +410,43 @@ def test_door_demos_writes_a_whole_set_that_learn_reads(tmp_path, capsys):
     assert cli.main(["door", "demos", "--out", str(out), "--seed", "1"]) == 0
     assert not (out / "P99_T99.csv").exists()
     assert json.loads((out / "summary.json").read_text())["seed"] == 1
+
+
+def test_an_interruption_while_starting_is_one_line(monkeypatch, capsys):
+    """The imports take seconds: Ctrl-C / SIGTERM there, and an extension module's
+    initialisation interrupted (pybind11 raises ImportError from the KeyboardInterrupt)."""
+    def interrupted_import():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as e:
+            raise ImportError("initialization failed") from e
+
+    for fault, status in ((KeyboardInterrupt, 130), (Terminated, 143),
+                          (interrupted_import, 130)):
+        def build_parser(fault=fault):
+            if isinstance(fault, type):
+                raise fault()
+            fault()
+        monkeypatch.setattr(cli, "build_parser", build_parser)
+        assert cli.main(["list"]) == status
+        assert capsys.readouterr().err == "hoap-drake: interrupted while starting; nothing written\n"
+
+    def broken_import():
+        raise ImportError("No module named 'not_installed'")
+    monkeypatch.setattr(cli, "build_parser", broken_import)
+    with pytest.raises(ImportError, match="not_installed"):  # a real ImportError stays one
+        cli.main(["list"])
+
+
+def test_an_import_interrupted_inside_a_command_is_the_interruption_line(monkeypatch, capsys):
+    from hoap_drake.cli import robot
+
+    def interrupted(args):  # a command's lazy import of an extension module, interrupted
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as e:
+            raise ImportError("initialization failed") from e
+
+    monkeypatch.setattr(robot, "_cmd_model", interrupted)
+    assert cli.main(["model"]) == 130
+    assert capsys.readouterr().err.startswith("hoap-drake: interrupted while running `model`")
