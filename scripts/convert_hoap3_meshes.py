@@ -13,7 +13,8 @@ is X_LM = X_WL^-1 X_WS X_SM, with X_WS the source link's pose, X_SM the source U
 URDF. Several source meshes on one of our links (the forearm: elbow, wrist and hand) are merged.
 The vertices are merged, the triangles decimated by quadric error (Open3D) to `--keep` of
 their number (at least `--min-faces`), and written as OBJ (m, 0.1 mm resolution) with smooth
-vertex normals (Drake's VTK renderer, which the room camera uses, refuses an OBJ without them). docs/meshes.md says more.
+vertex normals (Drake's VTK renderer, which the room camera uses, refuses an OBJ without them).
+docs/meshes.md says more.
 """
 
 from __future__ import annotations

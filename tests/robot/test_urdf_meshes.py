@@ -151,3 +151,53 @@ def test_meshes_change_the_visuals_only(contact):
 
     assert strip(hoap3_urdf_text(contact)) == strip(hoap3_urdf_text(contact, meshes=False))
     assert "<mesh" in hoap3_urdf_text(contact)
+
+
+def test_the_vtk_renderer_draws_the_meshes():
+    """Drake's VTK renderer (the room camera's) reads the OBJ files (it refuses one without
+    normals) and sees HOAP-3 where it stands: a depth camera 1 m ahead of the standing robot,
+    looking back at it, finds the robot's labels over half its middle, at 0.9-1.0 m (the
+    trunk's front lies 0.01-0.03 m ahead of the pelvis frame)."""
+    from pydrake.geometry import (
+        ClippingRange,
+        ColorRenderCamera,
+        DepthRange,
+        DepthRenderCamera,
+        MakeRenderEngineVtk,
+        RenderCameraCore,
+        RenderEngineVtkParams,
+    )
+    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.systems.sensors import CameraInfo
+
+    from hoap_drake.robot.hoap3 import BASE_BODY, standing_base_pose
+
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    parser = Parser(plant)
+    RegisterHoap3Package(parser)
+    model = parser.AddModels(url="package://hoap_drake/hoap3.urdf")[0]
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    standing = posture("standing")
+    X_WB = standing_base_pose(plant, plant.CreateDefaultContext(), model, standing)
+    set_posture(plant, plant_context, model, standing)
+    plant.SetFreeBodyPose(plant_context, plant.GetBodyByName(BASE_BODY, model), X_WB)
+    # The camera (z forward, x right, y down) at 1 m along +x, looking back along -x.
+    p_WC = X_WB.translation() + [1.0, 0.0, 0.0]
+    X_WC = RigidTransform(RollPitchYaw(-np.pi / 2, 0.0, np.pi / 2), p_WC)
+    core = RenderCameraCore("vtk", CameraInfo(160, 120, np.radians(60)), ClippingRange(0.05, 5.0),
+                            RigidTransform())
+    camera = DepthRenderCamera(core, DepthRange(0.06, 4.0))
+    query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
+    depth = np.asarray(query.RenderDepthImage(camera, scene_graph.world_frame_id(), X_WC).data)[..., 0]
+    labels = np.asarray(query.RenderLabelImage(ColorRenderCamera(core), scene_graph.world_frame_id(),
+                                               X_WC).data)[..., 0]
+    middle = (slice(40, 80), slice(60, 100))
+    robot = np.isin(labels[middle], [int(i) for i in plant.GetBodyIndices(model)])
+    assert robot.mean() > 0.5, robot.mean()
+    d = depth[middle][robot]
+    assert 0.9 < np.median(d) < 1.0, np.median(d)  # measured 0.98
