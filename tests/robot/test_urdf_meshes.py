@@ -193,9 +193,9 @@ def test_the_vtk_renderer_draws_the_meshes():
                             RigidTransform())
     camera = DepthRenderCamera(core, DepthRange(0.06, 4.0))
     query = scene_graph.get_query_output_port().Eval(scene_graph.GetMyContextFromRoot(context))
-    depth = np.asarray(query.RenderDepthImage(camera, scene_graph.world_frame_id(), X_WC).data)[..., 0]
-    labels = np.asarray(query.RenderLabelImage(ColorRenderCamera(core), scene_graph.world_frame_id(),
-                                               X_WC).data)[..., 0]
+    world = scene_graph.world_frame_id()
+    depth = np.asarray(query.RenderDepthImage(camera, world, X_WC).data)[..., 0]
+    labels = np.asarray(query.RenderLabelImage(ColorRenderCamera(core), world, X_WC).data)[..., 0]
     middle = (slice(40, 80), slice(60, 100))
     robot = np.isin(labels[middle], [int(i) for i in plant.GetBodyIndices(model)])
     assert robot.mean() > 0.5, robot.mean()
