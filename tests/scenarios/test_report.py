@@ -1,7 +1,7 @@
 """report.html (hoap_drake/scenarios/report.py): self-contained (no script, no external file or
 address: every plot inline, and the PNG bytes decode back equal), the status and the metrics of
-the summary, the recording linked only when there is one, text escaped. The runner writing it
-for a real run is checked by tests/scenarios/test_browser.py (and its browser)."""
+the summary, the recording linked only when there is one, text escaped, and the runner writing it
+for a short run (a recorded run in a browser: tests/scenarios/test_browser.py)."""
 
 import base64
 import re
@@ -116,3 +116,26 @@ def test_a_missing_plot_is_named(run_dir):
     text = report_html(_summary(plots=["plots/a.png", "plots/gone.png"]), run_dir)
     assert "plots/gone.png: the file is missing" in text
     assert text.count("<img") == 1
+
+
+def test_the_runner_writes_the_report_beside_the_summary(tmp_path):
+    """`run_scenario` (the one place every run goes through) writes report.html from the
+    summary it returns; without a recording the page says so and links nothing."""
+    import json
+
+    from hoap_drake.scenarios.config import load_scenario, resolve_scenario
+    from hoap_drake.scenarios.runner import RunOptions, run_scenario
+
+    scenario = load_scenario(resolve_scenario("standing")[1])
+    scenario.simulation_duration = 0.05
+    out = tmp_path / "run"
+    summary = run_scenario(scenario, "standing", out, record=False,
+                           options=RunOptions(cache_dir=None))
+    assert json.loads((out / "summary.json").read_text())["success"] is summary["success"]
+    text = (out / "report.html").read_text()
+    assert "<h1>standing</h1>" in text and "succeeded" in text
+    assert "No recording" in text and "href=" not in text
+    page = _parse(text)
+    assert len([a for t, a in page.tags if t == "img"]) == len(summary["plots"]) > 0
+    cells = page.cells
+    assert cells[cells.index("total_mass_kg") + 1] == f"{summary['metrics']['total_mass_kg']:.4g}"
