@@ -8,7 +8,7 @@
 # in data/dance/); one primitive: --set task.primitive=b_travel.
 description: "HOAP-3 dances 9 primitives in 17 periods mimicked from captured human motion"
 random_seed: 0
-simulation_duration: 48.0
+simulation_duration: 49.0
 plant_config:
   time_step: 0.001
   discrete_contact_approximation: sap

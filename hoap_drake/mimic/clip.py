@@ -234,11 +234,11 @@ def read_clip(path) -> Clip:
     bad = np.flatnonzero(durations[:-1] <= 0)
     if bad.size:
         k = int(bad[0])
-        raise DataError(f"{path}: frame {k}, field duration = {float(durations[k])!r} s; every frame "
-                        "but the last must last a positive time")
+        raise DataError(f"{path}: frame {k}, field duration = {float(durations[k])!r} s; every "
+                        "frame but the last must last a positive time")
     if durations[-1] < 0:
-        raise DataError(f"{path}: frame {len(frames) - 1}, field duration = {float(durations[-1])!r} "
-                        "s; must be >= 0")
+        raise DataError(f"{path}: frame {len(frames) - 1}, field duration = "
+                        f"{float(durations[-1])!r} s; must be >= 0")
     for name, (i, n) in _OFFSETS.items():
         if n != 4:
             continue

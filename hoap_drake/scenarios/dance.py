@@ -290,6 +290,17 @@ def metrics(handles, logs: dict) -> dict:
     d = np.linalg.norm(p_robot - p_human, axis=-1)
     simulated = {n: {"mean": float(d[:, k].mean()), "max": float(d[:, k].max())}
                  for k, n in enumerate(TAG_NAMES)}
+    # The posture alone: both sets of tags from their own hips' midpoint (the clipped steps
+    # leave the robot behind a travelling dancer; this is what the arms and legs do).
+    hips = [TAG_NAMES.index("r_hip"), TAG_NAMES.index("l_hip")]
+    d_rel = np.linalg.norm((p_robot - p_robot[:, hips].mean(axis=1, keepdims=True))
+                           - (p_human - p_human[:, hips].mean(axis=1, keepdims=True)), axis=-1)
+    relative = {n: {"mean": float(d_rel[:, k].mean()), "max": float(d_rel[:, k].max())}
+                for k, n in enumerate(TAG_NAMES)}
+    def travel(p):
+        return float(np.linalg.norm(p[-1, hips].mean(axis=0)[:2] - p[0, hips].mean(axis=0)[:2]))
+
+    travel_robot, travel_human = travel(p_robot), travel(p_human)
     margin = logs["support_margin"][:, 0]
     # The CoP exists where the floor pushes (not in the first instants, before the soles touch).
     loaded = (t > _SETTLE_STEPS * handles.plant.time_step()) & (logs["normal_force"][:, 0] > 0)
@@ -326,6 +337,10 @@ def metrics(handles, logs: dict) -> dict:
         "steps_planned": int(sum(p.n_steps for p in motion.periods)),
         "tag_error_simulated_m": simulated,
         "tag_error_simulated_mean_m": float(d.mean()),
+        "tag_error_simulated_from_hips_m": relative,
+        "tag_error_simulated_from_hips_mean_m": float(d_rel.mean()),
+        "hips_travel_robot_m": travel_robot,
+        "hips_travel_scaled_dancer_m": travel_human,
         "tag_error_pinv_m": motion.retargeting["pinv"],
         "tag_error_qp_m": motion.retargeting["qp"],
         "retarget_pinv_ms_per_frame": motion.retargeting["pinv_ms_per_frame"],

@@ -15,7 +15,8 @@
    targets through the `QpRetargeter` for the comparison;
 3. the show: one `FootstepSequence` (one plan per period, a zero-step plan for an ``arms``
    period), the upper body's joint trajectory (smoothstep transitions of ``transition_time``
-   between periods, longer where a joint would pass 0.8 of its velocity limit) and the scaled human's tags on the same clock.
+   between periods, longer where a joint would pass 0.8 of its velocity limit) and the scaled
+   human's tags on the same clock.
 
 Derivations and findings: docs/dance.md
 """

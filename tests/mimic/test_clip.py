@@ -8,7 +8,8 @@ import pytest
 
 from hoap_drake.errors import DataError
 from hoap_drake.mimic.clip import (
-    CLIP_FIELDS, DATA_DIR, FRAME_SIZE, SKELETON_FILE, TAG_NAMES, read_clip, read_skeleton, tag_positions)
+    CLIP_FIELDS, DATA_DIR, FRAME_SIZE, SKELETON_FILE, TAG_NAMES, read_clip, read_skeleton,
+    tag_positions)
 
 CLIPS = sorted(DATA_DIR.glob("humanoid3d_*.txt"))
 

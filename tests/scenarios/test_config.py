@@ -61,8 +61,8 @@ def test_an_old_style_file_says_what_to_change(tmp_path, key, change):
 
 
 def test_an_unknown_task_tag_names_the_tag(tmp_path):
-    path = _write(tmp_path, _replace("task: !PostureTask {}", "task: !DanceTask {}"))
-    with pytest.raises(ConfigError, match="DanceTask"):
+    path = _write(tmp_path, _replace("task: !PostureTask {}", "task: !TangoTask {}"))
+    with pytest.raises(ConfigError, match="TangoTask"):
         load_scenario(path)
 
 

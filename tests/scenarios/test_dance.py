@@ -91,7 +91,8 @@ def test_refusals_name_the_period_and_the_time(tmp_path):
     # Dance B leaps: in steps mode, refused; in arms mode, prepared.
     task = DanceTask(clip="humanoid3d_dance_b.txt")
     m = dance_motion(task, seed=0)
-    assert m.refusal is not None and "a flight" in m.refusal and "humanoid3d_dance_b.txt" in m.refusal
+    assert m.refusal is not None and "a flight" in m.refusal
+    assert "humanoid3d_dance_b.txt" in m.refusal
     assert dance_motion(DanceTask(clip="humanoid3d_dance_b.txt", lower_body="arms"),
                         seed=0).refusal is None
     # A giant stride (the walk's travel and foot offsets times 4): a step out of reach.
