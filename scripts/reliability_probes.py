@@ -32,7 +32,7 @@ CLI = [sys.executable, "-c", "import sys; from hoap_drake.cli import main; sys.e
 
 def run(argv, cwd, *, interrupt=None, wait_for=b"", timeout=900):
     """(exit status, stdout, stderr) of `hoap-drake argv`; `interrupt` = (signal, seconds
-    after `wait_for` appears on stderr, or after the start)."""
+    after `wait_for` (bytes on stderr, or a callable turning true) or after the start)."""
     proc = subprocess.Popen(CLI + list(argv), cwd=cwd, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)
     err = b""
@@ -42,7 +42,10 @@ def run(argv, cwd, *, interrupt=None, wait_for=b"", timeout=900):
     signum, delay = interrupt
     os.set_blocking(proc.stderr.fileno(), False)
     end = time.monotonic() + timeout
-    while wait_for and wait_for not in err and proc.poll() is None and time.monotonic() < end:
+    def waiting():
+        return not wait_for() if callable(wait_for) else wait_for not in err
+
+    while wait_for and waiting() and proc.poll() is None and time.monotonic() < end:
         time.sleep(0.05)
         err += proc.stderr.read() or b""
     time.sleep(delay)
@@ -170,6 +173,14 @@ def _big_clip(tmp: Path) -> str:
     return str(clip)
 
 
+def _files_staged(tmp: Path, name: str, n: int):
+    """True once the staging folder of `--out tmp/name` holds `n` files."""
+    def ready():
+        return any(sum(1 for p in d.rglob("*") if p.is_file()) >= n
+                   for d in tmp.glob(f".{name}.*.partial"))
+    return ready
+
+
 STAND = ["run", "standing", "--no-record", "--quiet", "--duration", "0.2"]
 
 
@@ -204,12 +215,10 @@ def probes(tmp: Path):
     yield ("interrupt", "SIGTERM during a run",
            ["run", "standing", "--no-record", "--duration", "60", "--out",
             str(tmp / "term")], {143}, (signal.SIGTERM, 0.5), b"simulating")
-    yield ("interrupt", "Ctrl-C during `standup demos`",
-           ["standup", "demos", "--out", str(tmp / "int_standup")], {130},
-           (signal.SIGINT, 6.0), b"")
-    yield ("interrupt", "Ctrl-C during `door demos`",
-           ["door", "demos", "--out", str(tmp / "int_door")], {130}, (signal.SIGINT, 4.0),
-           b"")
+    for group, name in (("standup", "int_standup"), ("door", "int_door")):
+        yield ("interrupt", f"Ctrl-C during `{group} demos`, 20 files into the set",
+               [group, "demos", "--out", str(tmp / name)], {130},
+               (signal.SIGINT, 0.0), _files_staged(tmp, name, 20))
     sets = [("fall.min_torso_height=.nan", "fall.min_torso_height: .nan"),
             ("fall.max_torso_tilt=.nan", "fall.max_torso_tilt: .nan"),
             ("fall.min_torso_height=-1", "a negative fall threshold"),
