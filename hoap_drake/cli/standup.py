@@ -175,6 +175,7 @@ def _cmd_learn(args) -> int:
                 "foot_from_ankle_m": list(p.foot), "torque_limits_nm": p.torque_limits.tolist(),
                 "fit_rms_m": float(np.mean([t.fit_rms_m for t in p.trials])),
                 "gaps_filled": sum(len(t.gaps) for t in p.trials),
+                "files_used": [t.path.name for t in p.trials],
             } for p in demos.participants],
             "trials_used": len(demos.trials),
             "rejected": [{"file": f, "reason": r} for f, r in demos.rejected],

@@ -346,8 +346,10 @@ def participant_from_markers(info: ParticipantInfo, folder: str | os.PathLike, t
         start = max(0, motion_onset(t_all, q_all) - int(round(_ONSET_MARGIN_S * rate)))
         t = t_all[start:] - t_all[start]
         if t.size < 16:
-            rejected.append((str(path), f"{path}: motion starts {t_all[start]:.2f} s into a "
-                             f"{t_all[-1]:.2f} s trial; too little left"))
+            reason = (f"{path}: motion starts {t_all[start]:.2f} s into a {t_all[-1]:.2f} s "
+                      f"trial; too little left; the trial is rejected")
+            rejected.append((str(path), reason))
+            _log.warning("%s", reason)
             continue
         q, qd, qdd = smooth_motion(q_all[start:], rate)
         trials.append(HumanTrial(
