@@ -15,6 +15,7 @@ from pathlib import Path
 BASELINES_DIR = Path(__file__).resolve().parents[1] / "baselines"
 #: Per scenario, the overrides of its baseline run (short where the full run is long).
 OVERRIDES = {
+    "dance": ["simulation_duration=2.0"],
     "fractional": ["task.tuning.maxiter=3", "task.tuning.popsize=1",
                    "task.sweep.added_mass=[0.0, 1.0]", "task.sweep.length_scale=[1.0]",
                    "task.parallel.map=serial"],

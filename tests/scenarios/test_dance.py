@@ -160,10 +160,12 @@ def test_a_short_dance_in_contact(short_run):
 @pytest.mark.slow
 def test_the_human_skeleton_is_in_the_scene_graph():
     from hoap_drake.scenarios.runner import BuildScenarioDiagram
+    from hoap_drake.scenarios.station import make_meshcat
 
     s = _scenario("task.primitive=walk_arm_swing")
-    handles = BuildScenarioDiagram(s, None, context=PrepareContext(simulate=None,
-                                                                   cache_dir=None))
+    meshcat = make_meshcat()
+    handles = BuildScenarioDiagram(s, meshcat, context=PrepareContext(simulate=None,
+                                                                      cache_dir=None))
     sg = handles.scene_graph
     context = sg.GetMyContextFromRoot(handles.diagram.CreateDefaultContext())
     inspector = sg.model_inspector()
@@ -177,3 +179,7 @@ def test_the_human_skeleton_is_in_the_scene_graph():
     p = q.GetPoseInWorld(inspector.GetFrameId(ids[0])).translation()
     target = handles.task.motion.targets[0, TAG_NAMES.index("r_hand")]
     assert np.allclose(p, target + s.task.skeleton_offset, atol=1e-9)
+    # Drake's visualizer draws it into Meshcat (and so into the recording) with the robot.
+    handles.diagram.ForcedPublish(handles.diagram.CreateDefaultContext())
+    assert meshcat.HasPath("/drake/illustration/tag_r_hand")
+    assert meshcat.HasPath("/drake/illustration/bone_trunk")
