@@ -64,16 +64,15 @@ def _cmd_run(args) -> int:
     module = task_module(scenario.task)
     stop_at = None
     if args.duration is not None:
-        try:
+        if not module.STANDALONE and 0 < args.duration < scenario.simulation_duration:
+            # Shorter than the scenario: the scenario stays as it is (a walk's or the door's
+            # plan needs its whole duration), the simulation stops early, the summary says so.
+            stop_at = args.duration
+        else:
+            # Longer (or a standalone experiment, whose duration is a parameter: the
+            # perception's frames, the fractional reference's length): an override, validated.
             name, scenario = load_with_overrides(args.scenario, seed=args.seed,
                                                  duration=args.duration, sets=args.set)
-        except ConfigError:
-            # A robot task that cannot be this short (its plan needs its whole duration) is
-            # cut short instead: the scenario as it is, the simulation stopped early, the
-            # summary saying so. Any other bad duration is the error it was.
-            if module.STANDALONE or not 0 < args.duration < scenario.simulation_duration:
-                raise
-            stop_at = args.duration
     missing = module.needs(scenario)
     if missing:
         raise ConfigError(f"scenario {name} {missing}")
@@ -215,7 +214,7 @@ def _cmd_list(args) -> int:
     columns = max(shutil.get_terminal_size((100, 24)).columns, width + 40)
     for name, description, missing in rows:
         text = (mark if missing else "") + description
-        lines = textwrap.wrap(text, columns - width - 2) or [""]
+        lines = textwrap.wrap(text, columns - width - 2, break_on_hyphens=False) or [""]
         print(f"{name:{width}s}  {lines[0]}")
         for line in lines[1:]:
             print(f"{'':{width}s}  {line}")
@@ -329,11 +328,12 @@ def add_subcommands(sub) -> None:
     run.add_argument("--out", help="output folder (default: out/NAME)")
     run.add_argument("--seed", type=int, help="override the scenario's random_seed")
     run.add_argument("--duration", type=float,
-                     help="override simulation_duration, s; where the task cannot be that "
-                          "short (a walk's or the door's plan, the stand-up), the run is cut "
-                          "short there instead: exit 0 unless the robot falls, truncated: true "
-                          "in summary.json, the task's verdict at the cut in "
-                          "task_failure_at_stop")
+                     help="simulated time, s. Shorter than the scenario's "
+                          "simulation_duration, a robot run is cut short there: exit 0 unless "
+                          "the robot falls, truncated: true in summary.json, the task's verdict "
+                          "at the cut in task_failure_at_stop. Longer, or for a standalone "
+                          "experiment (perception, fractional), it overrides "
+                          "simulation_duration")
     run.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                      help="override any field, e.g. task.gait.step_length=0.05 (repeatable; "
                           "type-checked like the file)")

@@ -144,13 +144,16 @@ def test_a_walk_cut_short_by_duration_says_so(tmp_path, capsys):
         assert phase in captured.err, captured.err
 
 
-def test_a_valid_short_duration_is_a_whole_run_and_quiet_means_quiet(tmp_path, capsys):
+def test_any_shorter_robot_run_is_cut_short_and_quiet_means_quiet(tmp_path, capsys):
     out = tmp_path / "standing"
     assert cli.main(["run", "standing", "--duration", "0.2", "--no-record", "--quiet", "--out",
                      str(out)]) == 0
     captured = capsys.readouterr()
-    assert captured.out.startswith("standing: succeeded; CoP margin ")
+    assert captured.out.startswith("standing: cut short at 0.20 s of 5.00 s (--duration; "
+                                   "truncated: true in summary.json); CoP margin ")
     assert captured.err == ""
-    assert "truncated" not in json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["truncated"] is True and summary["planned_duration_s"] == 5.0
+    assert summary["task_failure_at_stop"] is None and summary["success"] is True
     assert cli.main(["run", "walk", "--duration", "-1", "--no-record"]) == 2
     assert "simulation_duration = -1.0" in capsys.readouterr().err

@@ -166,7 +166,7 @@ def test_cli_prints_one_line_and_exits_nonzero(tmp_path, capsys):
 def test_cli_run_writes_the_outputs(tmp_path, capsys):
     out = tmp_path / "run"
     assert cli.main(["run", "standing", "--out", str(out), "--duration", "0.2", "--quiet"]) == 0
-    assert "standing: succeeded" in capsys.readouterr().out
+    assert "standing: cut short at 0.20 s of 5.00 s" in capsys.readouterr().out
     for name in ("recording.html", "summary.json", "logs.npz", "plots/posture.png"):
         assert (out / name).is_file(), name
 
