@@ -6,9 +6,9 @@ and J is bisected between a push it survives and one it falls from (the fall mon
 station: trunk below 0.15 m or tilted beyond 45 degrees, over the whole run):
 
 - ``standing``: in double support, 0.5 s into a 2 s initial hold (the walk follows);
-- ``single``: at mid single support of the second step (the right foot standing, the left in
-  the air);
-- ``double``: in the middle of the third step's double support;
+- ``single``: at mid single support of the first step (the left foot standing, the right in
+  the air: +y pushes over the stance sole's outboard edge);
+- ``double``: in the middle of the second step's double support;
 
 each ``lateral`` (+y, towards the left) and ``forward`` (+x), with the stabiliser off (today's
 open-loop walk) and on (`hoap_drake.walking.stabiliser`). Beside each: the linear inverted
@@ -33,7 +33,7 @@ __all__ = ["CASES", "DIRECTIONS", "run_benchmarks", "table_rows", "survives", "l
 #: Push duration, s.
 PUSH_DURATION = 0.1
 #: The bisection's resolution, N s.
-TOLERANCE = 0.1
+TOLERANCE = 0.15
 #: Above the largest impulse, bisection grows its bracket by this factor; it starts from the
 #: LIPM bound (rounded to TOLERANCE) and gives up at MAX_HI, N s.
 GROWTH = 1.5
@@ -56,10 +56,10 @@ def _case_setup(case: str):
         n, t = 2, 0.5
     elif case == "single":
         hold, n = gait.initial_hold, 4
-        t = hold + gait.step_time + ds + (gait.step_time - ds) / 2
+        t = hold + ds + (gait.step_time - ds) / 2
     elif case == "double":
         hold, n = gait.initial_hold, 4
-        t = hold + 2 * gait.step_time + ds / 2
+        t = hold + gait.step_time + ds / 2
     else:
         raise ValueError(f"unknown push case {case!r}; one of {CASES}")
     duration = hold + n * gait.step_time + ds + gait.final_hold + 0.01
@@ -151,13 +151,15 @@ def _bisect(executor, cases, start: dict) -> dict:
                                                   and trial[key] > MAX_HI)]
         if not pending:
             break
-        jobs = [(*key, trial[key], ()) for key in pending]
+        jobs = [(key[0], key[1], trial[key], key[2], ()) for key in pending]
         for _, result in executor.submit_all(survives, jobs):
             if isinstance(result, BaseException):
                 raise result
             (case, direction, impulse, stabiliser, _), failure = result
             key = (case, direction, stabiliser)
             history[key].append((impulse, failure))
+            print(f"push {case} {direction} stabiliser {'on' if stabiliser else 'off'} "
+                  f"{impulse:.2f} N s: {failure or 'stood'}", flush=True)
             if failure is None:
                 brackets[key][0] = impulse
             else:

@@ -18,9 +18,8 @@ def test_push_scenario_holds_one_push_at_the_case_time():
     (d,) = s.disturbances
     gait = s.task.gait
     ds = gait.step_time * gait.double_support_fraction
-    # Mid single support of the second step.
-    assert d.time == pytest.approx(gait.initial_hold + gait.step_time + ds
-                                   + (gait.step_time - ds) / 2)
+    # Mid single support of the first step.
+    assert d.time == pytest.approx(gait.initial_hold + ds + (gait.step_time - ds) / 2)
     assert d.impulse == [0.0, 1.5, 0.0] and d.duration == bench_push.PUSH_DURATION
     assert d.body == "BODY_LINK"
     off = bench_push.push_scenario("standing", "forward", 0.0, False)

@@ -81,13 +81,14 @@ def test_encoders_read_the_joint_angles_to_their_resolution(standing):
     q = np.array(q)
     meas = d["joint_positions"][2:-2]
     assert np.allclose(np.round(meas / res), meas / res, atol=1e-6)  # whole counts
-    # A logger publishes at the end of the step reaching t_k, before the updates at t_k: the
-    # encoders' output logged at t_k is their sample of t_{k-1}, the plant's angles then (the
-    # fine log's entry one period earlier): the quantisation error alone, half a count.
+    # The encoders' output logged at t_k is their sample of t_{k-1}, which equals the plant's
+    # angles the fine log holds one plant step after t_{k-1} (Drake's event order, measured:
+    # the other alignments miss by several counts): the quantisation error alone, half a count.
     r = int(round(SensorConfig().period / plant.time_step()))
     errors = {lag: float(np.max(np.abs(meas - q[np.arange(2, len(meas) + 2) * r + lag])))
               for lag in (-r - 1, -r, -r + 1)}
-    assert errors[-r] <= res / 2 + 1e-12, errors
+    assert errors[-r + 1] <= res / 2 + 1e-12, errors
+    assert errors[-r] > 2 * res and errors[-r - 1] > 2 * res
 
 
 def test_accelerometer_reads_gravity_plus_its_bias_standing(standing):
