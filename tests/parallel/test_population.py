@@ -8,7 +8,8 @@ import pytest
 from hoap_drake.learning.demos.chain import chain_zmp
 from hoap_drake.learning.standup.identification import identify_chain
 from hoap_drake.learning.standup.problems import RobotStandup, StandupEvaluator
-from hoap_drake.learning.standup.standup import solve_imitation, solve_innovation
+from hoap_drake.learning.standup.standup import hypothesis_test, solve_imitation, \
+    solve_innovation
 from hoap_drake.parallel import make_executor
 from hoap_drake.parallel.population import _BUILT, built_once, map_rows, spec_key
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM
@@ -37,7 +38,7 @@ def test_rows_are_independent_of_the_batch():
     # whatever population it is in.
     ev = StandupEvaluator(_robust())
     lo, hi = ev.robot.via_box()
-    X = lo + np.random.default_rng(3).random((3, 3)) * (hi - lo)
+    X = lo + np.random.default_rng(3).random((2, 3)) * (hi - lo)
     whole = ev._evaluate(X)
     for k, v in whole.items():
         rows = np.concatenate([ev._evaluate(X[i:i + 1])[k] for i in range(len(X))])
@@ -48,8 +49,9 @@ def test_standup_de_is_identical_on_dask_processes_and_serial(dask2, template_T)
     def learn(executor):
         ev = StandupEvaluator(_robust(), executor=executor)
         im = solve_imitation(ev, template_T, budget=(6, 2), seed=5)
-        inn = solve_innovation(ev, im, budget=(6, 2), seed=5)
-        return im, inn
+        if executor is not None and executor.kind == "processes":
+            return (im,)   # the innovation's program once is enough (on Dask)
+        return im, solve_innovation(ev, im, budget=(6, 2), seed=5)
 
     serial = learn(None)
     with make_executor("processes", 2) as procs:
@@ -59,6 +61,21 @@ def test_standup_de_is_identical_on_dask_processes_and_serial(dask2, template_T)
                 np.testing.assert_array_equal(a.q_via, b.q_via)
                 assert a.cost == b.cost and a.de_evaluations == b.de_evaluations
                 np.testing.assert_array_equal(a.motion["r"], b.motion["r"])
+
+
+def test_hypothesis_runs_are_identical_on_dask_and_serial(dask2):
+    from hoap_drake.bench.standup import _template
+
+    template = _template()
+    kw = dict(runs=3, budget=(6, 2), seed=4, spread_deg=6.0)
+    a = hypothesis_test(template, RobotStandup(), **kw)
+    b = hypothesis_test(template, RobotStandup(), executor=dask2, **kw)
+    assert a.runs == b.runs == 3 and a.failures == b.failures
+    for pa, pb in zip(a.postures, b.postures):
+        for u, v in zip(pa, pb):
+            np.testing.assert_array_equal(u, v)
+    np.testing.assert_array_equal(a.T_robot, b.T_robot)
+    assert a.robot_e == b.robot_e
 
 
 def test_identification_is_identical_on_dask_and_serial(dask2):

@@ -54,6 +54,8 @@ __all__ = [
     "LearnConfig",
     "Solution",
     "HypothesisResult",
+    "HypothesisRun",
+    "hypothesis_run",
     "LearnResult",
     "solve_imitation",
     "solve_innovation",
@@ -228,6 +230,35 @@ def _perturbed_posture(rng, nominal, spread, where):
     raise ConfigError(f"{where}: could not draw a posture inside the joint limits")
 
 
+@dataclasses.dataclass(frozen=True)
+class HypothesisRun:
+    """One stand-up of the hypothesis test as a worker's task (plain data): the human RTPM,
+    the robot with its perturbed postures, the DE budget and seed, the start via point, the
+    checkpoint folder."""
+
+    T: np.ndarray
+    robot: RobotStandup
+    budget: tuple
+    seed: int
+    x0: np.ndarray | None
+    checkpoint: str | None
+
+
+def hypothesis_run(task: HypothesisRun):
+    """``(reward profile, via point, None)`` of one imitation, or ``(None, None, error)`` when
+    the DE found no feasible trajectory."""
+    try:
+        sol = solve_imitation(StandupEvaluator(task.robot), task.T, budget=task.budget,
+                              seed=task.seed, x0=task.x0,
+                              checkpoint=None if task.checkpoint is None
+                              else Path(task.checkpoint).parent,
+                              checkpoint_name=None if task.checkpoint is None
+                              else Path(task.checkpoint).name)
+    except InfeasibleProgramError as exc:
+        return None, None, str(exc)
+    return sol.motion["r"], sol.q_via, None
+
+
 def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int = 35,
                     budget=(16, 15), seed: int = 0, spread_deg: float = 4.0,
                     progress: bool = False, x0=None, executor=None,
@@ -235,7 +266,9 @@ def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int =
     """Thesis 3.5.4 (see the module docstring). Each run's DE starts with ``x0`` (the nominal
     imitation's via point, when given) in its population. Runs that find no feasible
     trajectory are listed in ``failures`` and replaced by new postures (at most ``2 runs``
-    attempts). ``executor`` simulates each population on its workers; ``checkpoint``: each
+    attempts). ``executor`` (`hoap_drake.parallel`): the runs, independent DE runs, go to its
+    workers as plain-data tasks, as many at once as are still needed (the postures and seeds
+    are drawn in the same order, so the answer is the serial one); ``checkpoint``: each
     attempt's DE state in the subfolder ``hypothesis-NN``."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(int(seed) + 1)
@@ -245,23 +278,29 @@ def hypothesis_test(template: HumanTemplate, robot: RobotStandup, *, runs: int =
     if progress and runs:
         from tqdm import tqdm
         bar = tqdm(total=runs, desc="hypothesis stand-ups", unit="run", leave=False)
+    run_all = executor if executor is not None else (lambda fn, tasks: [fn(t) for t in tasks])
     while len(profiles) < runs and attempts < 2 * runs:
-        attempts += 1
-        seated = _perturbed_posture(rng, robot.q_seated, spread_deg, "seated posture")
-        standing = _perturbed_posture(rng, robot.q_standing, spread_deg, "standing posture")
-        variant = dataclasses.replace(robot, q_seated=tuple(seated), q_standing=tuple(standing))
-        evaluator = StandupEvaluator(variant, executor=executor)
-        try:
-            sol = solve_imitation(evaluator, template.T_poly, budget=budget,
-                                  seed=int(rng.integers(2**31)), x0=x0, checkpoint=checkpoint,
-                                  checkpoint_name=f"hypothesis-{attempts:02d}")
-        except InfeasibleProgramError as exc:
-            failures.append(str(exc))
-            continue
-        profiles.append(sol.motion["r"])
-        postures.append((seated, sol.q_via, standing))
-        if bar is not None:
-            bar.update(1)
+        batch = []
+        # Serially one run at a time (the bar moves per run); on workers all still needed.
+        size = 1 if executor is None else min(runs - len(profiles), 2 * runs - attempts)
+        for _ in range(size):
+            attempts += 1
+            seated = _perturbed_posture(rng, robot.q_seated, spread_deg, "seated posture")
+            standing = _perturbed_posture(rng, robot.q_standing, spread_deg, "standing posture")
+            variant = dataclasses.replace(robot, q_seated=tuple(seated),
+                                          q_standing=tuple(standing))
+            batch.append((seated, standing, HypothesisRun(
+                template.T_poly, variant, tuple(budget), int(rng.integers(2**31)), x0,
+                None if checkpoint is None else str(Path(checkpoint) / f"hypothesis-{attempts:02d}"))))
+        for (seated, standing, _), (r, q_via, error) in zip(
+                batch, run_all(hypothesis_run, [task for _, _, task in batch])):
+            if error is not None:
+                failures.append(error)
+                continue
+            profiles.append(r)
+            postures.append((seated, q_via, standing))
+            if bar is not None:
+                bar.update(1)
     if bar is not None:
         bar.close()
     T_robot = e = pe = e_visited = None
@@ -290,10 +329,11 @@ def learn_standup(demos: DemonstrationSet | HumanTemplate, config: LearnConfig =
                   executor=None, checkpoint=None) -> LearnResult:
     """Run chapter 3 on a demonstration set (or a ready template); see the module docstring.
 
-    ``executor`` (`hoap_drake.parallel`): every DE population is simulated on its workers (the
-    result does not depend on it). ``checkpoint``: a folder where every DE run saves its state
-    each generation (a subfolder per run); a run that finds its state there resumes from it and
-    the result equals the uninterrupted learning's."""
+    ``executor`` (`hoap_drake.parallel`): the hypothesis test's runs go to its workers (the
+    result does not depend on it; a population is not split: the vectorised simulation costs
+    the same for 1 or 96 rows, docs/parallel.md). ``checkpoint``: a folder where every DE run
+    saves its state each generation (a subfolder per run); a run that finds its state there
+    resumes from it and the result equals the uninterrupted learning's."""
     robot = robot or RobotStandup()
     if abs(robot.timing.sample_period - 1.0 / DEFAULT_RTPM_RATE_HZ) > 1e-12:
         raise ConfigError(
@@ -305,8 +345,7 @@ def learn_standup(demos: DemonstrationSet | HumanTemplate, config: LearnConfig =
     template = demos if isinstance(demos, HumanTemplate) else human_template(
         demos, n_bins=config.n_bins, method=config.normalisation, reading=config.reading)
     timings["template_s"] = time.perf_counter() - t0
-    evaluator = StandupEvaluator(robot, robot.reward_spec(reading=config.reading),
-                                 executor=executor)
+    evaluator = StandupEvaluator(robot, robot.reward_spec(reading=config.reading))
     imitation = solve_imitation(evaluator, template.T_poly, budget=config.imitation_de,
                                 seed=config.seed, refine=config.refine, progress=progress,
                                 checkpoint=checkpoint)
