@@ -10,10 +10,14 @@
   creating the executor (its start and the workers' first import of Drake included);
 - one DE generation of the stand-up learning: a population of 24 new via points simulated and
   scored (`StandupEvaluator`, the robust setup's two models) with the population's rows split
-  over the workers (`parallel.map_rows`), median of 3 populations after a warm-up one;
+  over the workers (`parallel.map_rows`), median of 3 populations after a warm-up one; and,
+  serially, the same simulation of 1 via point against 24 (what splitting could gain);
+- the stand-up hypothesis test's runs (6 independent imitations of perturbed postures, DE
+  12 x 12, `hypothesis_test`) on each executor: the learning's independent DE runs;
 - the stand-up imitation + innovation (DE 24 x 35 + 24 x 30, the robust setup: the reward of
   the 3-link model identified on the simulated HOAP-3, the constraints on it and on table
-  3.1's) serially and with the executor whose DE generation was the fastest, goal <= 10 s.
+  3.1's), goal <= 10 s: serially, its best executor (the innovation needs the imitation's
+  answer, and a population gains nothing from being split: the row above).
 
 The machine has 2 cores (shared with whatever else runs) and the main process runs the
 scheduler and the collection too: the ratios are of this machine.
@@ -37,6 +41,9 @@ KINDS = ("serial", "processes", "dask")
 #: Population of one stand-up DE generation, and the populations timed.
 DE_POPULATION = 24
 DE_GENERATIONS_TIMED = 3
+#: The hypothesis test's runs timed, and their DE budget (LearnConfig.hypothesis_de).
+N_HYPOTHESIS = 6
+HYPOTHESIS_DE = (12, 12)
 #: The 3-link model identified on the simulated HOAP-3 (`stand_up.identify_simulated_hoap3`,
 #: as the `stand_up_imitation` baseline records it): the robust setup's reward model. Fixed
 #: here so that the benchmark needs neither the recording nor the replay.
@@ -102,6 +109,34 @@ def _de_generation(executor) -> float:
     return statistics.median(walls)
 
 
+def _rows_cost() -> tuple[float, float]:
+    """Serial medians of simulating 1 and 24 via points (s)."""
+    from hoap_drake.learning.standup.problems import StandupEvaluator
+
+    ev = StandupEvaluator(robust_robot())
+    one, many = [], []
+    for X in _populations(ev.robot, DE_GENERATIONS_TIMED):
+        t = time.perf_counter()
+        ev._evaluate(X[:1])
+        one.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        ev._evaluate(X)
+        many.append(time.perf_counter() - t)
+    return statistics.median(one), statistics.median(many)
+
+
+def hypothesis_runs(executor=None) -> tuple[float, list]:
+    """Wall time of `N_HYPOTHESIS` hypothesis stand-ups on `executor`, and their via points."""
+    from hoap_drake.bench.standup import _template
+    from hoap_drake.learning.standup.standup import hypothesis_test
+
+    template = _template()
+    t = time.perf_counter()
+    res = hypothesis_test(template, robust_robot(), runs=N_HYPOTHESIS, budget=HYPOTHESIS_DE,
+                          seed=0, executor=executor)
+    return time.perf_counter() - t, [p[1].tolist() for p in res.postures]
+
+
 def imitation_innovation(executor=None) -> dict:
     """The stand-up imitation + innovation in the robust setup on `executor`: wall time and
     the via points (equal whichever executor)."""
@@ -139,17 +174,17 @@ def _one_round() -> dict:
             warm_runs = ex(standing_run, seeds)
             warm = time.perf_counter() - t
             generation = _de_generation(ex)
+            hypothesis, via = hypothesis_runs(None if kind == "serial" else ex)
         assert values == [trivial_task(x) for x in xs]
         assert cold_runs == warm_runs
         out[kind] = {"task_us": per_task * 1e6, "runs_cold_s": cold, "runs_warm_s": warm,
-                     "runs_succeeded": sum(warm_runs), "de_generation_s": generation}
-    best = min(("processes", "dask"), key=lambda k: out[k]["de_generation_s"])
-    serial = imitation_innovation()
-    with make_executor(best, 2) as ex:
-        parallel = imitation_innovation(ex)
-    assert parallel["imitation_q_via"] == serial["imitation_q_via"]
-    assert parallel["innovation_q_via"] == serial["innovation_q_via"]
-    out["learning"] = {"best": best, "serial_s": serial["wall_s"], "best_s": parallel["wall_s"]}
+                     "runs_succeeded": sum(warm_runs), "de_generation_s": generation,
+                     "hypothesis_s": hypothesis, "hypothesis_via": via}
+    assert out["dask"]["hypothesis_via"] == out["serial"]["hypothesis_via"]
+    assert out["processes"]["hypothesis_via"] == out["serial"]["hypothesis_via"]
+    one, many = _rows_cost()
+    out["rows"] = {"one_s": one, "many_s": many}
+    out["learning"] = {"serial_s": imitation_innovation()["wall_s"]}
     return out
 
 
@@ -158,20 +193,19 @@ def run_benchmarks(repeats: int = 3) -> dict:
     repeats = max(1, int(repeats))
     rounds = [_one_round() for _ in range(repeats)]
     results = {"repeats": repeats, "n_trivial": N_TRIVIAL, "n_runs": N_RUNS,
-               "run_duration_s": RUN_DURATION_S, "de_population": DE_POPULATION}
+               "run_duration_s": RUN_DURATION_S, "de_population": DE_POPULATION,
+               "n_hypothesis": N_HYPOTHESIS, "hypothesis_de": list(HYPOTHESIS_DE)}
+    keys = ("task_us", "runs_cold_s", "runs_warm_s", "de_generation_s", "hypothesis_s")
     for kind in KINDS:
-        for key in ("task_us", "runs_cold_s", "runs_warm_s", "de_generation_s"):
+        for key in keys:
             results[f"{kind}_{key}"] = statistics.median(r[kind][key] for r in rounds)
         results[f"{kind}_runs_succeeded"] = min(r[kind]["runs_succeeded"] for r in rounds)
-        for key in ("runs_cold_s", "runs_warm_s", "de_generation_s"):
+        for key in keys[1:]:
             results[f"{kind}_{key.replace('_s', '')}_speedup"] = statistics.median(
                 r["serial"][key] / r[kind][key] for r in rounds)
-    bests = [r["learning"]["best"] for r in rounds]
-    results["learning_best"] = max(set(bests), key=bests.count)
+    results["rows_one_s"] = statistics.median(r["rows"]["one_s"] for r in rounds)
+    results["rows_many_s"] = statistics.median(r["rows"]["many_s"] for r in rounds)
     results["learning_serial_s"] = statistics.median(r["learning"]["serial_s"] for r in rounds)
-    results["learning_best_s"] = statistics.median(r["learning"]["best_s"] for r in rounds)
-    results["learning_speedup"] = statistics.median(
-        r["learning"]["serial_s"] / r["learning"]["best_s"] for r in rounds)
     results["learning_goal_s"] = 10.0
     return results
 
@@ -198,11 +232,17 @@ def table_rows(results: dict) -> list[tuple[str, str, str]]:
                      f"{r[f'{kind}_runs_cold_speedup']:.2f}x serial"))
     for kind, label in _LABELS:
         rows.append((f"one stand-up DE generation ({r['de_population']} via points, robust), "
-                     f"{label}", f"{1000 * r[f'{kind}_de_generation_s']:.0f} ms",
+                     f"split over {label}", f"{1000 * r[f'{kind}_de_generation_s']:.0f} ms",
                      f"{r[f'{kind}_de_generation_speedup']:.2f}x serial"))
-    best = dict(_LABELS)[r["learning_best"]]
-    rows.append(("stand-up imitation + innovation (robust, DE 24x35 + 24x30), serial",
-                 f"{r['learning_serial_s']:.1f} s", ""))
-    rows.append((f"the same, {best}", f"{r['learning_best_s']:.1f} s",
-                 f"{r['learning_speedup']:.2f}x serial (goal <= {r['learning_goal_s']:.0f} s)"))
+    rows.append(("stand-up simulation of 1 via point (robust), serial",
+                 f"{1000 * r['rows_one_s']:.0f} ms",
+                 f"{r['rows_one_s'] / r['rows_many_s']:.2f} of {r['de_population']} via points' "
+                 f"{1000 * r['rows_many_s']:.0f} ms"))
+    for kind, label in _LABELS:
+        rows.append((f"stand-up hypothesis test, {r['n_hypothesis']} runs (DE "
+                     f"{r['hypothesis_de'][0]}x{r['hypothesis_de'][1]}), {label}",
+                     f"{r[f'{kind}_hypothesis_s']:.1f} s",
+                     f"{r[f'{kind}_hypothesis_speedup']:.2f}x serial"))
+    rows.append(("stand-up imitation + innovation (robust, DE 24x35 + 24x30), serial (its best)",
+                 f"{r['learning_serial_s']:.1f} s", f"goal <= {r['learning_goal_s']:.0f} s"))
     return rows
