@@ -294,6 +294,11 @@ def main() -> int:
                         if warnings else "stdout: ") + last_line(out)
             if "learn_damaged" in " ".join(argv):
                 line = f"{line} -- {_damaged_summary(tmp)}"
+            staging = sorted(p.name for p in tmp.glob(".*.partial"))
+            if staging:  # a staged command left its fresh folder behind
+                ok, line = False, f"{line} -- left {', '.join(staging)}"
+                for p in tmp.glob(".*.partial"):
+                    shutil.rmtree(p)
             bad += not ok
             rows.append((group, what, code, line, ok))
             print(f"{'ok ' if ok else 'BAD'} {code:>3} {time.perf_counter() - t0:5.1f} s  "

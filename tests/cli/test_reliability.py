@@ -429,7 +429,8 @@ def test_an_interruption_while_starting_is_one_line(monkeypatch, capsys):
             fault()
         monkeypatch.setattr(cli, "build_parser", build_parser)
         assert cli.main(["list"]) == status
-        assert capsys.readouterr().err == "hoap-drake: interrupted while starting; nothing written\n"
+        assert capsys.readouterr().err == \
+            "hoap-drake: interrupted while starting; nothing written\n"
 
     def broken_import():
         raise ImportError("No module named 'not_installed'")
