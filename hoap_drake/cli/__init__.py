@@ -98,11 +98,12 @@ def _sigterm_raises():
 
 
 def _interrupted(args, status: int) -> int:
-    where = f"while running `{args.command}`"
+    action = next((v for k, v in vars(args).items() if k.endswith("_action") and v), None)
+    where = f"while running `{args.command}{f' {action}' if action else ''}`"
     # `run` and the subcommands that set `staged` write through io.staged_dir.
     staged = args.command == "run" or getattr(args, "staged", False)
     runner = sys.modules.get("hoap_drake.scenarios.runner")
-    if staged and runner is not None:
+    if args.command == "run" and runner is not None:
         where = runner.PROGRESS.where()
     print(f"hoap-drake: interrupted {where}"
           + ("; nothing written" if staged else "; its outputs may be incomplete"),

@@ -381,7 +381,8 @@ def test_an_interrupted_demos_command_leaves_no_half_set(tmp_path, capsys, monke
     new = tmp_path / "new"
     assert cli.main(COMMANDS[command] + [str(new)]) == 130
     assert count["n"] == 30  # interrupted in the middle: 29 trials had been written
-    assert capsys.readouterr().err.strip().endswith("nothing written")
+    assert capsys.readouterr().err == f"hoap-drake: interrupted while running `{command}`; " \
+        "nothing written\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # no folder, no staging left
     # Over an earlier set: left as it was.
     earlier = tmp_path / "earlier"
