@@ -6,6 +6,10 @@
 ``participant_from_markers`` / ``demonstration_set`` the same from contents already in memory
 (``sidecar_info``, ``C3dMarkers``); ``normalise_time`` puts every trial on one time grid.
 
+A trial cut short, with a long marker gap, a body whose size does not match the sidecar's height
+(wrong units, another person) or too little motion is dropped; a subfolder with trials but no
+sidecar is skipped: each a logged warning and an entry of ``DemonstrationSet.rejected``.
+
 Derivations and findings: docs/chapter3.md#demonstration-folders
 """
 
