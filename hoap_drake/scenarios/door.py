@@ -376,6 +376,64 @@ def timeline_durations(timeline: DoorTimeline) -> np.ndarray:
     return np.diff(t)
 
 
+@dataclasses.dataclass
+class DoorSkill:
+    """The door skill's systems beside a walking stack (`AddDoorSkill`)."""
+
+    arm: DoorArmController
+    grasp: "DoorGrasp"
+    door_model: ModelInstanceIndex
+    hinge: RevoluteJoint
+    ports: dict  # the door's logged signals (module docstring of `build`)
+
+
+def AddDoorSkill(station: Station, d: "DoorTask", prepared: DoorPrepared, stack: WalkingStack,
+                 timeline: DoorTimeline) -> DoorSkill:
+    """Adds the door skill around a walking stack built with ``upper_body_input``: the arm
+    controller (between the walking controller and the plant: the caller connects its
+    ``desired_state`` and ``feedforward_torque``), the task state, the online selector and its
+    temporal model, and the grasp monitor, on `timeline` (the door's, possibly shifted after
+    other walks)."""
+    builder, plant, model = station.builder, station.plant, station.model
+    plan = prepared.plan
+    door_model = plant.GetModelInstanceByName(d.door_model)
+    knob_frame = plant.GetFrameByName("knob", door_model)
+    hinge = plant.GetJointByName("hinge", door_model)
+    knob_W = knob_frame.CalcPoseInWorld(plant.CreateDefaultContext()).translation()
+    walking = stack.controller
+    upper = posture_vector(plant, model, posture("standing"))
+    arm = AddDoorArmController(builder, plan, timeline, knob_W, upper, T=d.planner.T,
+                               gain=d.reach_gain, pull_arm=d.pull_arm)
+    builder.Connect(arm.GetOutputPort("upper_body_positions"),
+                    walking.GetInputPort("upper_body_positions"))
+    builder.Connect(plant.get_state_output_port(model), arm.GetInputPort("robot_state"))
+    builder.Connect(walking.GetOutputPort("desired_state"),
+                    arm.GetInputPort("walking_desired_state"))
+    builder.Connect(walking.GetOutputPort("feedforward_torque"),
+                    arm.GetInputPort("walking_feedforward"))
+    task_state = AddDoorTaskState(builder, plan.hand)
+    builder.Connect(plant.get_state_output_port(model), task_state.GetInputPort("robot_state"))
+    ports = {
+        "xi": task_state.GetOutputPort("xi"),
+        "behaviour_executed": arm.GetOutputPort("behaviour"),
+        "hand_position": arm.GetOutputPort("hand_position"),
+        "hand_target": arm.GetOutputPort("hand_target"),
+        "door_state": plant.get_state_output_port(door_model),
+    }
+    selector = AddBehaviourSelector(builder, prepared.selector)
+    builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
+    behaviour_filter = AddBehaviourFilter(builder, selector, timeline_durations(timeline),
+                                          d.selector_period)
+    ports["behaviour_selected"] = behaviour_filter.GetOutputPort("behaviour")
+    ports["behaviour_belief"] = behaviour_filter.GetOutputPort("belief")
+    ports["behaviour_selected_unfiltered"] = selector.GetOutputPort("behaviour")
+    ports["behaviour_probabilities"] = selector.GetOutputPort("probabilities")
+    grasp = DoorGrasp(plant, station.added,
+                      plant.GetBodyByName(hand_link_name(plan.hand), model).body_frame(),
+                      knob_frame, timeline, d.grasp_tolerance)
+    return DoorSkill(arm, grasp, door_model, hinge, ports)
+
+
 def build(station: Station, scenario, prepared: DoorPrepared) -> DoorHandles:
     """The walking stack, the arm controller, the task state and the online selector.
 
@@ -391,54 +449,25 @@ def build(station: Station, scenario, prepared: DoorPrepared) -> DoorHandles:
         raise ConfigError(f"simulation_duration {scenario.simulation_duration} s is shorter than "
                           f"the door task ({timeline.end:.2f} s with its holds); give at least "
                           "that")
-    builder, plant, model = station.builder, station.plant, station.model
-    door_model = plant.GetModelInstanceByName(d.door_model)
-    knob_frame = plant.GetFrameByName("knob", door_model)
-    hinge = plant.GetJointByName("hinge", door_model)
-    knob_W = knob_frame.CalcPoseInWorld(plant.CreateDefaultContext()).translation()
-
     cfg = d.planner
-    stack = AddWalkingStack(builder, plant, model, sequence, cfg, upper_body_input=True)
-    planner, walking = stack.planner, stack.controller
-    upper = posture_vector(plant, model, posture("standing"))
-    arm = AddDoorArmController(builder, plan, timeline, knob_W, upper, T=cfg.T, gain=d.reach_gain,
-                               pull_arm=d.pull_arm)
-    builder.Connect(arm.GetOutputPort("upper_body_positions"),
-                    walking.GetInputPort("upper_body_positions"))
-    builder.Connect(plant.get_state_output_port(model), arm.GetInputPort("robot_state"))
-    builder.Connect(walking.GetOutputPort("desired_state"),
-                    arm.GetInputPort("walking_desired_state"))
-    builder.Connect(walking.GetOutputPort("feedforward_torque"),
-                    arm.GetInputPort("walking_feedforward"))
-    builder.Connect(arm.GetOutputPort("desired_state"), plant.get_desired_state_input_port(model))
-    builder.Connect(arm.GetOutputPort("feedforward_torque"), plant.get_actuation_input_port(model))
-    task_state = AddDoorTaskState(builder, plan.hand)
-    builder.Connect(plant.get_state_output_port(model), task_state.GetInputPort("robot_state"))
+    stack = AddWalkingStack(station.builder, station.plant, station.model, sequence, cfg,
+                            upper_body_input=True)
+    skill = AddDoorSkill(station, d, prepared, stack, timeline)
+    plant, model, arm = station.plant, station.model, skill.arm
+    station.builder.Connect(arm.GetOutputPort("desired_state"),
+                            plant.get_desired_state_input_port(model))
+    station.builder.Connect(arm.GetOutputPort("feedforward_torque"),
+                            plant.get_actuation_input_port(model))
     ports = {
         "desired_state": arm.GetOutputPort("desired_state"),
         "feedforward_torque": arm.GetOutputPort("feedforward_torque"),
-        "positions_desired": walking.GetOutputPort("positions_desired"),
-        "com_state": planner.GetOutputPort("com_state"),
-        "zmp_reference": planner.GetOutputPort("zmp_reference"),
-        "zmp_planned": planner.GetOutputPort("zmp_planned"),
-        "xi": task_state.GetOutputPort("xi"),
-        "behaviour_executed": arm.GetOutputPort("behaviour"),
-        "hand_position": arm.GetOutputPort("hand_position"),
-        "hand_target": arm.GetOutputPort("hand_target"),
-        "door_state": plant.get_state_output_port(door_model),
+        "positions_desired": stack.controller.GetOutputPort("positions_desired"),
+        "com_state": stack.planner.GetOutputPort("com_state"),
+        "zmp_reference": stack.planner.GetOutputPort("zmp_reference"),
+        "zmp_planned": stack.planner.GetOutputPort("zmp_planned"),
+        **skill.ports,
     }
-    selector = AddBehaviourSelector(builder, prepared.selector)
-    builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
-    behaviour_filter = AddBehaviourFilter(builder, selector, timeline_durations(timeline),
-                                          d.selector_period)
-    ports["behaviour_selected"] = behaviour_filter.GetOutputPort("behaviour")
-    ports["behaviour_belief"] = behaviour_filter.GetOutputPort("belief")
-    ports["behaviour_selected_unfiltered"] = selector.GetOutputPort("behaviour")
-    ports["behaviour_probabilities"] = selector.GetOutputPort("probabilities")
-
-    grasp = DoorGrasp(plant, station.added,
-                      plant.GetBodyByName(hand_link_name(plan.hand), model).body_frame(),
-                      knob_frame, timeline, d.grasp_tolerance)
+    grasp, door_model, hinge = skill.grasp, skill.door_model, skill.hinge
     q0 = stack.initial_positions
     return DoorHandles(initial_joint_angles(station, q0), ports, initial_positions=q0,
                        initialize=grasp.initialize, monitors=[grasp], stack=stack, plan=plan,
@@ -465,5 +494,6 @@ def plots(handles, logs: dict, plots_dir) -> list:
 
 
 __all__ = ["DoorTask", "build", "prepare", "AddGraspConstraint", "DoorHandles", "DoorGrasp",
+           "DoorSkill", "AddDoorSkill",
            "door_walks", "smooth_poses", "door_pass_angle", "learning_config",
            "timeline_durations"]

@@ -29,6 +29,7 @@ Derivations and findings: docs/whole_task.md
 
 import dataclasses
 import math
+import time
 import typing
 
 import numpy as np
@@ -36,14 +37,13 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from hoap_drake.errors import ConfigError, HoapDrakeError, require_number
-from hoap_drake.robot.hoap3 import hand_link_name, posture, posture_vector
+from hoap_drake.robot.hoap3 import posture
 from hoap_drake.planning.com_path import PathConfig
 from hoap_drake.scenarios import door as door_task
 from hoap_drake.scenarios import stand_up as stand_up_task
 from hoap_drake.scenarios.door import DoorTask
 from hoap_drake.scenarios.stand_up import StandUpTask
 from hoap_drake.scenarios.perception import PerceptionTask
-from hoap_drake.scenarios.door_control import AddDoorArmController, AddDoorTaskState
 from hoap_drake.scenarios.room_perception import RoomPerception, perceive_room
 from hoap_drake.scenarios.sequencer import (
     AddSkillSequencer,
@@ -66,6 +66,10 @@ from hoap_drake.walking.stack import AddWalkingStack
 NAME = "whole_task"
 USES_ROBOT = True
 STANDALONE = False
+
+#: Seconds after the last skill's planned end that the run must last (its end condition is
+#: checked at the sequencer's next period).
+SEQUENCER_CHECK = 0.05
 
 #: The skills this task can carry out, in the only order a seated start allows.
 SKILL_KINDS = ("stand_up", "walk_to", "open_door")
@@ -190,6 +194,7 @@ class WholeTaskPrepared:
     walk_plan: typing.Any  # walking.footsteps.FootstepPlan or None
     t_standup_end: float
     t_walk_start: float
+    timings: dict  # wall seconds of each prepare stage (cached ones: reading the cache)
 
 
 def _standing_pose(scenario) -> tuple[np.ndarray, float]:
@@ -259,10 +264,22 @@ class PlanningFailure(HoapDrakeError):
 def prepare(scenario, context) -> WholeTaskPrepared:
     """Learning, perception, the order's plan, the path and its footsteps (module docstring)."""
     w = scenario.task
+    clock = [time.perf_counter()]
+    timings = {}
+
+    def lap(name):
+        now = time.perf_counter()
+        timings[name] = now - clock[0]
+        clock[0] = now
+
     standup = stand_up_task.prepare(_sub(scenario, w.stand_up), context)
+    lap("stand_up_learning")
     door = door_task.prepare(_sub(scenario, w.door), context)
+    lap("door_learning")
     room = perceive_room(scenario, w.perception, context)
+    lap("perception")
     plan = _plan_order(scenario, room.environment, door.plan)
+    lap("order")
     kinds = [s.name for s in plan.skills]
     t_standup_end = (w.stand_up.start_hold + float(standup.t[-1] - standup.t[0])
                      + w.stand_up.end_hold)
@@ -272,8 +289,10 @@ def prepare(scenario, context) -> WholeTaskPrepared:
     if "walk_to" in kinds:
         goal = np.array(plan.skills[kinds.index("walk_to")].arguments["goal_pose"], dtype=float)
         path, stats, walk = _walk_path(scenario, room.environment, goal, t_walk)
+    lap("path_and_footsteps")
     return WholeTaskPrepared(plan, standup, door if "open_door" in kinds else None, room, path,
-                             stats, walk, t_standup_end, t_standup_end + w.blend_duration)
+                             stats, walk, t_standup_end, t_standup_end + w.blend_duration,
+                             timings)
 
 
 def before_finalize(scenario, prepared: WholeTaskPrepared):
@@ -348,44 +367,12 @@ def build(station: Station, scenario, prepared: WholeTaskPrepared) -> WholeTaskH
         q_walk = initial_joint_angles(station, stack.initial_positions)
         command = stack.controller
         if "open_door" in kinds:
-            d = w.door
-            door_model = plant.GetModelInstanceByName(d.door_model)
-            knob_frame = plant.GetFrameByName("knob", door_model)
-            hinge = plant.GetJointByName("hinge", door_model)
-            knob_W = knob_frame.CalcPoseInWorld(plant.CreateDefaultContext()).translation()
-            upper = posture_vector(plant, model, posture("standing"))
-            arm = AddDoorArmController(builder, prepared.door.plan, timeline, knob_W, upper,
-                                       T=d.planner.T, gain=d.reach_gain, pull_arm=d.pull_arm)
-            builder.Connect(arm.GetOutputPort("upper_body_positions"),
-                            stack.controller.GetInputPort("upper_body_positions"))
-            builder.Connect(plant.get_state_output_port(model), arm.GetInputPort("robot_state"))
-            builder.Connect(stack.controller.GetOutputPort("desired_state"),
-                            arm.GetInputPort("walking_desired_state"))
-            builder.Connect(stack.controller.GetOutputPort("feedforward_torque"),
-                            arm.GetInputPort("walking_feedforward"))
+            skill = door_task.AddDoorSkill(station, w.door, prepared.door, stack, timeline)
+            arm, grasp = skill.arm, skill.grasp
+            door_model, hinge = skill.door_model, skill.hinge
+            pass_angle = door_task.door_pass_angle(_sub(scenario, w.door))
             command = arm
-            task_state = AddDoorTaskState(builder, prepared.door.plan.hand)
-            builder.Connect(plant.get_state_output_port(model),
-                            task_state.GetInputPort("robot_state"))
-            from hoap_drake.learning.door.selector import AddBehaviourSelector
-
-            selector = AddBehaviourSelector(builder, prepared.door.selector)
-            builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
-            pass_angle = door_task.door_pass_angle(_sub(scenario, d))
-            grasp = door_task.DoorGrasp(
-                plant, station.added,
-                plant.GetBodyByName(hand_link_name(prepared.door.plan.hand),
-                                    model).body_frame(),
-                knob_frame, timeline, d.grasp_tolerance)
-            ports.update({
-                "xi": task_state.GetOutputPort("xi"),
-                "behaviour_executed": arm.GetOutputPort("behaviour"),
-                "hand_position": arm.GetOutputPort("hand_position"),
-                "hand_target": arm.GetOutputPort("hand_target"),
-                "door_state": plant.get_state_output_port(door_model),
-                "behaviour_selected": selector.GetOutputPort("behaviour"),
-                "behaviour_probabilities": selector.GetOutputPort("probabilities"),
-            })
+            ports.update(skill.ports)
         ports.update({
             "positions_desired": stack.controller.GetOutputPort("positions_desired"),
             "com_state": stack.planner.GetOutputPort("com_state"),
@@ -441,6 +428,12 @@ def build(station: Station, scenario, prepared: WholeTaskPrepared) -> WholeTaskH
                             switch.GetInputPort("selector"))
         ports["desired_state"] = switch_q.get_output_port()
         ports["feedforward_torque"] = switch_u.get_output_port()
+    end = schedule[-1].t_end
+    if scenario.simulation_duration < end + SEQUENCER_CHECK:
+        raise ConfigError(f"simulation_duration {scenario.simulation_duration} s is shorter than "
+                          f"the plan of {w.order!r} ({end:.2f} s, its last end condition checked "
+                          f"{SEQUENCER_CHECK} s later); give at least "
+                          f"{math.ceil(end + SEQUENCER_CHECK)} s")
     ports["skill"] = seq_sys.GetOutputPort("skill")
     monitors = [SequencerMonitor(seq_sys)]
     initialize = None
