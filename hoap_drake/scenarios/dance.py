@@ -34,7 +34,7 @@ from hoap_drake.errors import ConfigError, HoapDrakeError, SimulationError, requ
 from hoap_drake.io import save_figure_atomic
 from hoap_drake.mimic.clip import DATA_DIR, TAG_NAMES
 from hoap_drake.mimic.primitives import PRIMITIVES, primitive
-from hoap_drake.mimic.retarget import Hoap3Tags
+from hoap_drake.mimic.retarget import Hoap3Tags, trunk_frames
 from hoap_drake.mimic.skeleton_geometry import AddHumanSkeleton
 from hoap_drake.mimic.tracker import TrackerConfig
 from hoap_drake.robot.joints import joint
@@ -277,6 +277,14 @@ def _interp_targets(motion: DanceMotion, t: np.ndarray) -> np.ndarray:
     return out.reshape(len(t), len(TAG_NAMES), 3)
 
 
+def _in_pelvis_frame(p: np.ndarray) -> np.ndarray:
+    """Tags (N, 12, 3) in the pelvis frame of `trunk_frames` (hips' midpoint, hip-line yaw)."""
+    R_P = trunk_frames(p)[1]
+    i, j = TAG_NAMES.index("r_hip"), TAG_NAMES.index("l_hip")
+    mid = 0.5 * (p[:, i] + p[:, j])
+    return np.einsum("nji,nkj->nki", R_P, p - mid[:, None, :])
+
+
 def metrics(handles, logs: dict) -> dict:
     """The metrics of the module docstring."""
     task = handles.task
@@ -290,11 +298,11 @@ def metrics(handles, logs: dict) -> dict:
     d = np.linalg.norm(p_robot - p_human, axis=-1)
     simulated = {n: {"mean": float(d[:, k].mean()), "max": float(d[:, k].max())}
                  for k, n in enumerate(TAG_NAMES)}
-    # The posture alone: both sets of tags from their own hips' midpoint (the clipped steps
-    # leave the robot behind a travelling dancer; this is what the arms and legs do).
+    # The posture alone: both sets of tags in their own pelvis frame (origin the hips'
+    # midpoint, x the heading square to the hip line): the clipped steps leave the robot
+    # behind a travelling dancer, and it keeps its heading where the dancer turns.
     hips = [TAG_NAMES.index("r_hip"), TAG_NAMES.index("l_hip")]
-    d_rel = np.linalg.norm((p_robot - p_robot[:, hips].mean(axis=1, keepdims=True))
-                           - (p_human - p_human[:, hips].mean(axis=1, keepdims=True)), axis=-1)
+    d_rel = np.linalg.norm(_in_pelvis_frame(p_robot) - _in_pelvis_frame(p_human), axis=-1)
     relative = {n: {"mean": float(d_rel[:, k].mean()), "max": float(d_rel[:, k].max())}
                 for k, n in enumerate(TAG_NAMES)}
     def travel(p):
@@ -337,8 +345,8 @@ def metrics(handles, logs: dict) -> dict:
         "steps_planned": int(sum(p.n_steps for p in motion.periods)),
         "tag_error_simulated_m": simulated,
         "tag_error_simulated_mean_m": float(d.mean()),
-        "tag_error_simulated_from_hips_m": relative,
-        "tag_error_simulated_from_hips_mean_m": float(d_rel.mean()),
+        "tag_error_simulated_pelvis_frame_m": relative,
+        "tag_error_simulated_pelvis_frame_mean_m": float(d_rel.mean()),
         "hips_travel_robot_m": travel_robot,
         "hips_travel_scaled_dancer_m": travel_human,
         "tag_error_pinv_m": motion.retargeting["pinv"],
