@@ -176,6 +176,15 @@ def describe(scenario) -> str:
     return scenario.description or f"HOAP-3 carries out {scenario.task.order!r}"
 
 
+def perceived_environment(scenario):
+    """The room as the robot perceives it at the start (`perceive_room`, cached), for
+    `hoap-drake plan-order --scenario`."""
+    from hoap_drake.scenarios.runner import RunOptions, prepare_context
+
+    return perceive_room(scenario, scenario.task.perception,
+                         prepare_context(RunOptions())).environment
+
+
 def needs(scenario) -> str | None:
     return stand_up_task.needs(_sub(scenario, scenario.task.stand_up))
 
