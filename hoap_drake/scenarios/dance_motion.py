@@ -7,9 +7,10 @@
    Kalman filter (`hoap_drake.learning.demos.kalman`, constant velocity, RTS-smoothed) and the
    third-order spline (`spline_smooth`); the filtered tags' error against the clean FK;
 2. for each period (a primitive's window, or the whole clip of ``task.clip``): the tags scaled
-   to HOAP-3 (`scale_tags`), the foot contacts, the footsteps (each landing of a foot; its offset
-   from the stance foot clipped to the dance's step limits; a scaled step beyond the legs'
-   reach, or a flight in a ``steps`` period, is a refusal), the arms and waist by eq. 2.76-2.79
+   to HOAP-3 (`scale_tags`), the foot contacts, the footsteps (each landing of a foot: the
+   dancer's scaled step from its own stance foot, clipped to the dance's step limits and taken
+   from the robot's stance foot; a scaled step beyond `refuse_beyond`, or a flight in a
+   ``steps`` period, is a refusal), the arms and waist by eq. 2.76-2.79
    (`PseudoInverseRetargeter`), the time scale (the largest of 1, the arm joints' speed over
    their limits, and the steps' count times ``min_step_time`` over the window), and the same
    targets through the `QpRetargeter` for the comparison;
@@ -191,16 +192,25 @@ def _landings(t, contacts, feet_xy):
     return merged
 
 
-def _place(landings, feet, task, where):
-    """The footsteps (clipped to the limits) and how far each was moved, m; refuses a step
-    beyond the legs' reach."""
+def _place(landings, feet, feet_h, task, where):
+    """The footsteps and how far the limits moved each, m; refuses a step beyond reach.
+
+    Each step repeats the scaled dancer's step, the landing seen from the dancer's own stance
+    foot (`feet_h`: side -> its scaled xy at the window's start, updated at each landing),
+    clipped to the limits, from the robot's stance foot: the robot does not chase the
+    dancer's absolute positions, which its clipped steps leave behind."""
     lim = task.step_limits
     g = task.gait
     steps, clipped = [], []
     current = dict(feet)
+    human = {s: np.asarray(v, dtype=float) for s, v in feet_h.items()}
     for t_land, side, xy in landings:
-        stance = current["L" if side == "R" else "R"]
-        local = stance.to_local(xy)
+        other = "L" if side == "R" else "R"
+        stance = current[other]
+        human_stance = Footstep(other, float(human[other][0]), float(human[other][1]),
+                                stance.yaw)
+        local = human_stance.to_local(xy)
+        human[side] = np.asarray(xy, dtype=float)
         sign = 1.0 if side == "L" else -1.0
         nominal = np.array([0.0, sign * g.step_width])
         reach = float(np.linalg.norm(local - nominal))
@@ -318,7 +328,8 @@ def dance_motion(task, seed: int, start=(0.0, 0.0, 0.0)) -> DanceMotion:
                 refusal = f"{where}: {e}"
         D = float(tr_t[-1])
         try:
-            steps, clipped = _place(landings, feet, task, where)
+            feet_h = {"R": targets[0, _I["r_foot"], :2], "L": targets[0, _I["l_foot"], :2]}
+            steps, clipped = _place(landings, feet, feet_h, task, where)
         except SimulationError as e:
             refusal = refusal or str(e)
             steps, clipped = [], []
