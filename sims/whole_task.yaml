@@ -10,7 +10,7 @@
 # the chair and the boxes are placed here, in D.
 description: "Told to stand up, walk to the door and open it: HOAP-3 does it in a perceived room"
 random_seed: 1
-simulation_duration: 80.0
+simulation_duration: 90.0
 plant_config:
   time_step: 0.001
   discrete_contact_approximation: sap

@@ -22,7 +22,7 @@ CHAPTER_BENCHMARKS = ("hoap_drake.bench.robot", "hoap_drake.bench.walking",
                       "hoap_drake.bench.standup", "hoap_drake.bench.door",
                       "hoap_drake.bench.control", "hoap_drake.bench.perception",
                       "hoap_drake.bench.orders", "hoap_drake.bench.parallel",
-                      "hoap_drake.bench.dance")
+                      "hoap_drake.bench.dance", "hoap_drake.bench.whole_task")
 
 
 def run_benchmarks(repeats: int = 3, quiet: bool = True, modules=CHAPTER_BENCHMARKS) -> dict:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -232,8 +233,22 @@ class SequencerMonitor:
 
     def __init__(self, sequencer: SkillSequencer):
         self._seq = sequencer
+        #: The wall clock (time.perf_counter, s) when each skill was first seen running.
+        self.wall_start: dict[int, float] = {}
 
     def __call__(self, root_context):
         context = self._seq.GetMyContextFromRoot(root_context)
-        failure = self._seq.state(context).failure
-        return failure or None
+        state = self._seq.state(context)
+        self.wall_start.setdefault(state.index, time.perf_counter())
+        return state.failure or None
+
+    def wall_times(self, wall_end: float) -> list:
+        """Seconds of wall clock each skill ran (None for one that never started)."""
+        out = []
+        for i in range(len(self._seq.schedule)):
+            if i not in self.wall_start:
+                out.append(None)
+                continue
+            later = [t for k, t in self.wall_start.items() if k > i]
+            out.append((min(later) if later else wall_end) - self.wall_start[i])
+        return out

@@ -74,7 +74,7 @@ def _true_clearance(handles) -> tuple[float | None, float | None]:
     def clearance(boxes):
         if not boxes:
             return None
-        space = free_space(Environment(flat, tuple(boxes), env.bounds), 0.0, 0.0)
+        space = free_space(Environment(flat, tuple(boxes), env.bounds), 1e-9, 0.0)
         return float(path_clearance(space, p.path))
 
     return clearance(others), clearance(chairs)
@@ -100,7 +100,15 @@ def whole_task_metrics(handles, logs: dict) -> dict:
         "skills": rows,
         "fell": fall is not None and fall.startswith("fell"),
         "perception": p.perception.stats,
+        "prepare_wall_s": dict(p.timings),
     }
+    monitor = next((m for m in h.monitors if hasattr(m, "wall_times")), None)
+    if monitor is not None:
+        import time
+
+        walls = monitor.wall_times(time.perf_counter())
+        for row, wall in zip(rows, walls):
+            row["wall_s"] = wall
     su_end = h.schedule[0].t_end
     out["stand_up"] = standup_metrics(handles, window(logs, 0.0, su_end))
     if p.path is not None:
@@ -157,7 +165,7 @@ def whole_task_plots(handles, logs: dict, plots_dir) -> list[Path]:
 
 def _top_view(handles, logs, plots_dir: Path) -> Path:
     from hoap_drake.meshcat_draw import footprint_corners
-    from hoap_drake.robot.hoap3 import BASE_BODY
+    from hoap_drake.robot.urdf import SOLE_HEEL, SOLE_LENGTH, SOLE_TOE, SOLE_WIDTH
 
     h = handles.task
     p = h.prepared
@@ -173,8 +181,9 @@ def _top_view(handles, logs, plots_dir: Path) -> Path:
         ax.plot(p.path[:, 0], p.path[:, 1], "C0-", lw=1.5, label="COM path (RRT-Connect)")
     if h.sequence is not None:
         for k, f in enumerate(h.sequence.steps):
-            c = footprint_corners(f.x, f.y, f.yaw, 0.108, 0.073)
-            ax.add_patch(Polygon(np.asarray(c)[:, :2], closed=True, fill=False,
+            c = footprint_corners(f.x, f.y, f.yaw, SOLE_LENGTH, SOLE_WIDTH,
+                                  centre_ahead=0.5 * (SOLE_TOE - SOLE_HEEL))
+            ax.add_patch(Polygon(c, closed=True, fill=False,
                                  ec="C2" if f.side == "L" else "C1", lw=0.5, alpha=0.7))
     plant, model = handles.plant, handles.model
     context = plant.CreateDefaultContext()
