@@ -39,12 +39,20 @@ _BUDGET_MS = 3000
 
 
 def _chromium(tmp_path, page, *args) -> subprocess.CompletedProcess:
-    profile = tmp_path / "chromium-profile"
-    r = subprocess.run([CHROMIUM, *_FLAGS, f"--user-data-dir={profile}",
-                        f"--virtual-time-budget={_BUDGET_MS}", *args, page.as_uri()],
-                       capture_output=True, text=True, timeout=240)
-    assert r.returncode == 0, r.stderr[-2000:]
-    return r
+    """Chromium on `page` with a profile of its own (two on one profile fail silently). On a
+    loaded machine it has hung, rarely, with virtual time: `--timeout` stops the page after
+    30 s of real time, and a run that still hangs is tried once more with a fresh profile."""
+    for attempt in range(2):
+        profile = tmp_path / f"chromium-profile-{page.stem}-{attempt}"
+        try:
+            r = subprocess.run([CHROMIUM, *_FLAGS, f"--user-data-dir={profile}",
+                                f"--virtual-time-budget={_BUDGET_MS}", "--timeout=30000", *args,
+                                page.as_uri()], capture_output=True, text=True, timeout=150)
+        except subprocess.TimeoutExpired:
+            continue
+        assert r.returncode == 0, r.stderr[-2000:]
+        return r
+    pytest.fail(f"chromium did not finish on {page.name} in 150 s, twice")
 
 
 def _screenshot(tmp_path, page, size=(800, 600)) -> np.ndarray:
