@@ -8,13 +8,12 @@ SwiftShader) opens the ``recording.html`` and ``report.html`` of a short recorde
 - The report renders its status badge and its plots (the PNGs' line colour), and links to the
   recording beside it.
 
-Skipped, with the reason, where Chromium is absent (`bash scripts/bootstrap.sh test` installs it).
+Chromium runs through `hoap_drake.headless_browser`. Skipped, with the reason, where Chromium
+is absent (`bash scripts/bootstrap.sh test` installs it).
 """
 
 import html
 import re
-import shutil
-import subprocess
 
 import matplotlib.image
 import numpy as np
@@ -22,42 +21,17 @@ import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from hoap_drake.cli import main
+from hoap_drake.headless_browser import find_chromium, rendered_dom, screenshot
 from hoap_drake.robot.urdf import MESH_LINKS
 
-CHROMIUM = next((p for p in (shutil.which(n) for n in ("chromium", "chromium-browser"))
-                 if p), None)
 pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="headless Chromium is not installed (Debian: apt-get install "
-                             "chromium; `bash scripts/bootstrap.sh test` installs it)")
-
-#: Chromium headless with software WebGL (no GPU, no display), as root in a container.
-_FLAGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=angle",
-          "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars",
-          "--no-first-run", "--disable-extensions"]
-#: Virtual time given to a page to load and play, ms.
-_BUDGET_MS = 3000
-
-
-def _chromium(tmp_path, page, *args) -> subprocess.CompletedProcess:
-    """Chromium on `page` with a profile of its own (two on one profile fail silently). On a
-    loaded machine it has hung, rarely, with virtual time: `--timeout` stops the page after
-    30 s of real time, and a run that still hangs is tried once more with a fresh profile."""
-    for attempt in range(2):
-        profile = tmp_path / f"chromium-profile-{page.stem}-{attempt}"
-        try:
-            r = subprocess.run([CHROMIUM, *_FLAGS, f"--user-data-dir={profile}",
-                                f"--virtual-time-budget={_BUDGET_MS}", "--timeout=30000", *args,
-                                page.as_uri()], capture_output=True, text=True, timeout=150)
-        except subprocess.TimeoutExpired:
-            continue
-        assert r.returncode == 0, r.stderr[-2000:]
-        return r
-    pytest.fail(f"chromium did not finish on {page.name} in 150 s, twice")
+    find_chromium() is None, reason="headless Chromium is not installed (Debian: apt-get "
+                                    "install chromium; `bash scripts/bootstrap.sh test` "
+                                    "installs it)")
 
 
 def _screenshot(tmp_path, page, size=(800, 600)) -> np.ndarray:
-    png = tmp_path / f"{page.stem}.png"
-    _chromium(tmp_path, page, f"--window-size={size[0]},{size[1]}", f"--screenshot={png}")
+    png = screenshot(page, tmp_path / f"{page.stem}.png", size)
     return matplotlib.image.imread(png)[..., :3]
 
 
@@ -91,7 +65,7 @@ def test_the_recording_shows_the_robot(run, tmp_path):
 
 
 def test_the_recordings_scene_holds_the_robot_floor_and_forces(run, tmp_path):
-    dom = _chromium(tmp_path, run / "recording.html", "--dump-dom").stdout
+    dom = rendered_dom(run / "recording.html")
     titles = {html.unescape(t) for t in re.findall(r'class="title">([^<]*)<', dom)}
     assert {"hoap3", "floor", "contact_forces"} <= titles
     assert set(MESH_LINKS) <= titles
