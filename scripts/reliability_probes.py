@@ -8,7 +8,8 @@ Exit statuses wanted: 2 (one line, `hoap-drake: error: ...`), 1 (a named fall or
 130 / 143 (an interruption line), 0 with the fault reported (a warning, a `rejected` entry).
 Everything is made in a temporary folder (a small synthetic demonstration set, damaged copies,
 a random "recording"); the real stand-up recording is read only where a probe names it.
-About 5 minutes on a quiet 2-core machine (most of it the two stand-up learnings).
+12 minutes on a loaded 2-core machine (2026-12-20); most of it is process start-up and the
+stand-up learning.
 """
 
 from __future__ import annotations
