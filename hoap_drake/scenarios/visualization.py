@@ -149,9 +149,15 @@ def draw_footstep_plan(meshcat: Meshcat, path: str, plan, *, z: float = 0.002,
 def draw_task_scene(meshcat: Meshcat, task_handles) -> None:
     """The task's planned objects into the recording, drawn once before it starts (the static
     HTML keeps them): a walking task's footsteps and the path of their centres (its handles'
-    ``stack``, a `WalkingStack`, under ``plan/footsteps``). Tasks without a walking stack draw
-    nothing here; the perception scenario draws its boxes and path itself
+    ``stack``, a `WalkingStack`, under ``plan/footsteps``), then whatever the handles'
+    ``draw_scene(meshcat)`` draws, when they have one (the whole task: its perceived boxes and
+    COM path). The perception scenario, which has no station, draws its boxes and path itself
     (`hoap_drake.perception.plots.draw_in_meshcat`)."""
     plan = getattr(getattr(task_handles, "stack", None), "plan", None)
     if plan is not None:
         draw_footstep_plan(meshcat, "plan/footsteps", plan)
+    # A task that perceived or planned more (the whole task: its perceived boxes and COM path)
+    # draws it through its handles' ``draw_scene(meshcat)``.
+    draw = getattr(task_handles, "draw_scene", None)
+    if draw is not None:
+        draw(meshcat)
