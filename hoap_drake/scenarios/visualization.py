@@ -37,8 +37,8 @@ class ViewConfig:
 
     Attributes:
       camera_offset: the camera's position relative to its target, m (World axes); 0.9 m
-        away frames the 0.6 m robot at about 36 % of the picture's height (Meshcat's 75 deg
-        vertical field of view; docs/meshes.md).
+        away frames the 0.6 m robot at about 47 % of the picture's height, 1.1 m at 36 %
+        (Meshcat's 75 deg vertical field of view; docs/meshes.md).
       target: the point the camera looks at, m (World); with `follow`, its x and y are an
         offset from the pelvis' x and y.
       follow: the target follows the robot's pelvis (x, y; the height stays `target[2]`) during

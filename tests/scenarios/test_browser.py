@@ -60,7 +60,7 @@ def test_the_recording_shows_the_robot(run, tmp_path):
     red0, blue0 = _tinted_pixels(_screenshot(tmp_path, empty))
     assert red0 < 400 and blue0 < 400, (red0, blue0)  # the control: axes only
     # The robot, framed by the scenario's view: both sides, each a few thousand pixels of
-    # 800 x 600 (about 5000 red and 2600 blue when measured).
+    # 800 x 600 (about 9600 red and 4100 blue when measured with the shipped view).
     assert red > 1500 and blue > 1000, (red, blue)
 
 
