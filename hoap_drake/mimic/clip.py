@@ -242,7 +242,8 @@ def read_clip(path) -> Clip:
     for name, (i, n) in _OFFSETS.items():
         if n != 4:
             continue
-        norm = np.linalg.norm(F[:, i:i + 4], axis=1)
+        with np.errstate(over="ignore"):  # 1e200: an infinite norm, refused below
+            norm = np.linalg.norm(F[:, i:i + 4], axis=1)
         off = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOLERANCE)
         if off.size:
             k = int(off[0])
