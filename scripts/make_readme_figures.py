@@ -4,7 +4,8 @@
   ``view``: camera offset and target, following the pelvis), rendered headless by Drake's VTK
   `RgbdSensor` (`CameraConfig`) from the same scene (the scenario's directives: HOAP-3, the floor,
   the door), posed from the run's ``logs.npz`` (HOAP-3's state and the door's hinge angle) at
-  the time of the largest door angle;
+  the time of the largest door angle (`ZOOM_OUT` times farther than the recording's camera, to
+  show the door too);
 - ``door_angle.png``: the run's own plot (``plots/door_angle.png``), copied;
 - ``perceive_segmentation.png``: ``hoap-drake perceive`` on the shipped example cloud
   (``data/examples/room.ply``), its segmentation plot, copied.
@@ -27,11 +28,25 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ApplyCameraConfig, CameraConfig
 
 from hoap_drake.perception.camera import camera_rotation_looking
+from hoap_drake.robot.hoap3 import BASE_BODY
 from hoap_drake.scenarios.config import SIMS_DIR, load_scenario
 from hoap_drake.scenarios.station import AddPlantFromDirectives
 
 REPO = Path(__file__).resolve().parents[1]
 WIDTH, HEIGHT, FOV_Y_DEG = 960, 600, 45.0
+#: The README's frame sees the scene from the recording's view direction, this much farther
+#: away (the recording's offset frames the robot alone; the picture shows the door too).
+ZOOM_OUT = 1.7
+
+
+def _set_state(plant, context, model, scenario, logs, k: int) -> None:
+    """The logged state at sample `k`: the whole plant's (the door run logs HOAP-3 and the
+    door's hinge), or HOAP-3's alone."""
+    x = logs["state"][k]
+    if len(x) == plant.num_multibody_states():
+        plant.SetPositionsAndVelocities(context, x)
+    else:
+        plant.SetPositionsAndVelocities(context, model, x)
 
 
 def render_frame(scenario, logs, k: int) -> np.ndarray:
@@ -44,13 +59,15 @@ def render_frame(scenario, logs, k: int) -> np.ndarray:
     plant, scene_graph, _ = AddPlantFromDirectives(builder, scenario.plant_config,
                                                    scenario.directives)
     model = plant.GetModelInstanceByName(scenario.robot.model_instance)
-    x = logs["state"][k]
-    pelvis = x[4:7]                         # the floating base's position (after its quaternion)
+    pose_context = plant.CreateDefaultContext()
+    _set_state(plant, pose_context, model, scenario, logs, k)
+    pelvis = plant.EvalBodyPoseInWorld(pose_context, plant.GetBodyByName(BASE_BODY, model)
+                                       ).translation()
     view = scenario.view
     target = np.array(view.target, dtype=float)
     if view.follow:
         target[:2] += pelvis[:2]
-    eye = target + np.array(view.camera_offset, dtype=float)
+    eye = target + ZOOM_OUT * np.array(view.camera_offset, dtype=float)
     X_WC = RigidTransform(camera_rotation_looking(target - eye), eye)
     camera = CameraConfig(name="readme", width=WIDTH, height=HEIGHT, fps=10.0, depth=False,
                           rgb=True, renderer_name="readme_vtk",
@@ -61,12 +78,7 @@ def render_frame(scenario, logs, k: int) -> np.ndarray:
     sensor = builder.GetSubsystemByName("rgbd_sensor_readme")
     diagram = builder.Build()
     root = diagram.CreateDefaultContext()
-    plant_context = plant.GetMyMutableContextFromRoot(root)
-    plant.SetPositionsAndVelocities(plant_context, model, x)
-    if "door_state" in logs:
-        door = plant.GetModelInstanceByName(scenario.task.door_model)
-        plant.GetJointByName("hinge", door).set_angle(plant_context,
-                                                      float(logs["door_state"][k, 0]))
+    _set_state(plant, plant.GetMyMutableContextFromRoot(root), model, scenario, logs, k)
     image = sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(root))
     return np.asarray(image.data)[:, :, :3].copy()
 
@@ -95,9 +107,9 @@ def main() -> int:
     ax = fig.add_axes([0, 0, 1, 1])
     ax.imshow(rgb)
     ax.axis("off")
-    ax.text(12, 28, f"door run, t = {logs['t'][k]:.2f} s: door at "
+    ax.text(12, HEIGHT - 16, f"door run, t = {logs['t'][k]:.2f} s: door at "
             f"{np.degrees(logs['door_state'][k, 0]):.1f} deg (Drake VTK RgbdSensor)",
-            fontsize=12, color="0.15")
+            fontsize=12, color="0.15", bbox=dict(facecolor="white", alpha=0.7, lw=0))
     fig.savefig(out / "door_frame.png")
     plt.close(fig)
     shutil.copyfile(run / "plots" / "door_angle.png", out / "door_angle.png")
