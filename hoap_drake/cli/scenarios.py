@@ -147,7 +147,7 @@ RESULT_METRICS = (
      "door opened to {:.1f} deg (final {:.1f}, pass {:.1f})"),
     (("footsteps_within_10mm", "steps_planned"), "{} of {} footsteps within 10 mm"),
     (("distance_m",), "{:.2f} m travelled"),
-    (("stood_up", "seat_off_time_s"), "stood up {}, seat-off at {:.2f} s"),
+    (("stood_up", "seat_off_time_s"), "stood up: {}, seat-off at {:.2f} s"),
     (("obstacles_found", "obstacles_true"), "{} of {} obstacles found"),
     (("path_length_m",), "COM path {:.2f} m"),
     (("cop_margin_min_m",), "CoP margin {:.1f} mm", 1e3),
@@ -166,6 +166,7 @@ def result_text(metrics: dict) -> str:
             continue
         if scale is not None:
             values = [v * scale for v in values]
+        values = [("yes" if v else "no") if isinstance(v, bool) else v for v in values]
         try:
             parts.append(text.format(*values))
         except (TypeError, ValueError):

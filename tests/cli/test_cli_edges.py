@@ -113,6 +113,8 @@ def test_result_text_names_the_task_result():
                            "footsteps within 10 mm")
     assert "CoP margin 12.3 mm" in text
     assert result_text({"zmp_planner_comparison": {}}) == ""
+    assert result_text({"stood_up": False, "seat_off_time_s": 1.234}) == \
+        "stood up: no, seat-off at 1.23 s"
     line = run_line("door", {"success": False, "failure": "the door opened to 12 deg",
                              "metrics": door, "sim_time_s": 34.0, "realtime_factor": 0.5},
                     "out/door")
