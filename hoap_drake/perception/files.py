@@ -2,7 +2,8 @@
 with their intrinsics, read with Open3D (thesis 6.2.1: the cloud a real RGB-D sensor gives).
 
 - `read_point_cloud(path)`: a PLY (ASCII or binary) or PCD cloud -> Drake `PointCloud` (xyzs,
-  m, in the file's frame), non-finite points dropped.
+  m, in the file's frame), non-finite points dropped; a PCD's ``VIEWPOINT`` (the sensor's
+  origin, as PCL writes it) is the viewpoint unless one is given.
 - `read_depth_image(path, depth_scale)`: a 16-bit PNG -> depth (H x W, m; 0 = no return).
 - `read_intrinsics(path)`: Open3D's `PinholeCameraIntrinsic` JSON -> Drake `CameraInfo`.
 - `read_camera_pose(path)`: the camera's pose X_WC (YAML or JSON, format below).
@@ -92,8 +93,10 @@ def _readable(path, what: str) -> Path:
     return path
 
 
-def _check_cloud_header(path: Path) -> None:
-    """The PLY or PCD header, checked before Open3D reads the file."""
+def _check_cloud_header(path: Path) -> Optional[np.ndarray]:
+    """The PLY or PCD header, checked before Open3D reads the file; returns the PCD's
+    ``VIEWPOINT`` translation (where the sensor was, in the cloud's frame) when it is not the
+    origin, else None."""
     with path.open("rb") as f:
         head = f.read(4096)
     suffix = path.suffix.lower()
@@ -121,16 +124,32 @@ def _check_cloud_header(path: Path) -> None:
         if not {"x", "y", "z"} <= set(fields):
             raise DataError(f"point cloud {path}: the PCD fields are {fields}, without x, y "
                             "and z")
+        viewpoint = next((line.split()[1:] for line in text.splitlines()
+                          if line.startswith("VIEWPOINT")), None)
+        if viewpoint:
+            try:
+                t = np.array([float(v) for v in viewpoint[:3]])
+            except ValueError:
+                raise DataError(f"point cloud {path}: VIEWPOINT {' '.join(viewpoint)} is not "
+                                "7 numbers (tx ty tz qw qx qy qz)") from None
+            if len(t) == 3 and np.all(np.isfinite(t)) and np.any(t != 0):
+                return t
+    return None
 
 
 def read_point_cloud(path) -> PointCloud:
     """A PLY or PCD cloud (as Open3D reads it) as a Drake PointCloud of its finite points (m, in
     the file's frame); DataError for a missing, empty or malformed file or one with no point."""
+    return _read_point_cloud(path)[0]
+
+
+def _read_point_cloud(path) -> tuple:
+    """(the PointCloud, the PCD's VIEWPOINT translation or None)."""
     path = _readable(path, "point cloud")
     if path.suffix.lower() not in CLOUD_SUFFIXES:
         raise DataError(f"point cloud {path}: unknown format {path.suffix!r}; give a .ply or "
                         ".pcd file, or a .png depth image with --intrinsics")
-    _check_cloud_header(path)
+    viewpoint = _check_cloud_header(path)
     with _open3d_quiet() as (o3d, console):
         cloud = o3d.io.read_point_cloud(str(path), format="auto")
     if console.lines:
@@ -145,7 +164,7 @@ def read_point_cloud(path) -> PointCloud:
         raise DataError(f"point cloud {path}: every point is NaN or infinite")
     out = PointCloud(len(P), Fields(BaseField.kXYZs))
     out.mutable_xyzs()[:] = P.T
-    return out
+    return out, viewpoint
 
 
 def read_depth_image(path, depth_scale: float = 1000.0) -> np.ndarray:
@@ -277,11 +296,13 @@ def load_cloud_input(path, *, intrinsics=None, pose=None, depth_scale: float = 1
 
     A .ply / .pcd cloud is in World, or with `pose` (a camera pose file) in the camera frame and
     moved by X_WC. A .png depth image needs `intrinsics` (Open3D's JSON) and `pose`. The
-    viewpoint is `viewpoint` (x, y, z in World) if given, else the pose's position, else None.
+    viewpoint is `viewpoint` (x, y, z in World) if given, else a PCD's ``VIEWPOINT`` (when not
+    the origin; moved by X_WC with a pose), else the pose's position, else None.
     """
     path = Path(path)
     X_WC = read_camera_pose(pose) if pose is not None else None
     suffix = path.suffix.lower()
+    file_viewpoint = None
     if suffix in DEPTH_SUFFIXES:
         _readable(path, "depth image")
         if intrinsics is None:
@@ -305,15 +326,20 @@ def load_cloud_input(path, *, intrinsics=None, pose=None, depth_scale: float = 1
         if intrinsics is not None:
             raise DataError(f"point cloud {path}: --intrinsics is for a .png depth image; a "
                             "cloud needs none")
-        cloud = read_point_cloud(path)
+        cloud, file_viewpoint = _read_point_cloud(path)
         if X_WC is not None:
             cloud = _transformed(cloud, X_WC)
+            if file_viewpoint is not None:
+                file_viewpoint = X_WC.multiply(file_viewpoint)
         source = (f"{suffix[1:].upper()} cloud, {cloud.size()} points"
                   + (", camera frame moved by X_WC" if X_WC is not None else ", in World"))
     if viewpoint is not None:
         vp = np.asarray(viewpoint, dtype=float)
         if vp.shape != (3,) or not np.all(np.isfinite(vp)):
             raise DataError(f"the viewpoint must be 3 finite numbers (x y z, m), got {viewpoint}")
+    elif suffix in CLOUD_SUFFIXES and file_viewpoint is not None:
+        vp = np.asarray(file_viewpoint, dtype=float)
+        source += ", viewpoint from its VIEWPOINT"
     else:
         vp = None if X_WC is None else X_WC.translation().copy()
     return CloudInput(cloud, vp, source)

@@ -104,6 +104,23 @@ def test_a_cloud_in_the_camera_frame_with_its_pose_equals_the_world_cloud(tmp_pa
     _assert_matches_truth(perceive_cloud(cin, room["task"].pipeline).environment, room)
 
 
+def test_a_pcd_viewpoint_is_the_camera_position(tmp_path, room):
+    """PCL writes the sensor's origin as the PCD's VIEWPOINT: it orients the normals and grows
+    the floor threshold with range, as the camera's position does."""
+    path = _write(tmp_path / "world.pcd", room["points_W"], write_ascii=True)
+    p = room["X_WC"].translation()
+    text = path.read_text().replace("VIEWPOINT 0 0 0 1 0 0 0",
+                                    f"VIEWPOINT {p[0]} {p[1]} {p[2]} 1 0 0 0")
+    assert text != path.read_text()
+    path.write_text(text)
+    cin = load_cloud_input(path)
+    np.testing.assert_allclose(cin.viewpoint_W, p)
+    assert "VIEWPOINT" in cin.source
+    _assert_matches_truth(perceive_cloud(cin, room["task"].pipeline).environment, room)
+    # Given explicitly, the viewpoint wins.
+    assert load_cloud_input(path, viewpoint=[0, 0, 3]).viewpoint_W.tolist() == [0, 0, 3]
+
+
 def test_pose_as_a_json_matrix(tmp_path, room):
     X = RigidTransform(RollPitchYaw(0.3, -0.2, 1.1), [0.1, -2.0, 1.5])
     path = tmp_path / "pose.json"
