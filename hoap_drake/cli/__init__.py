@@ -1,14 +1,16 @@
 """The `hoap-drake` command line: one module per command group.
 
     hoap-drake run [NAME|PATH] [--out DIR] [--seed N] [--duration S] [--set FIELD=VALUE]...
-    hoap-drake list | diagram NAME | bench | dynamics | model
+    hoap-drake list | diagram NAME | bench | dynamics | model | perceive FILE --out DIR
     hoap-drake standup ... | door ... | identify ... | fractional-approx ... | plan-path ...
 
-Errors print one line (`hoap-drake: error: ...`) and exit with status 2; `--debug` shows the
-traceback instead. A run that completes but whose robot falls exits with status 1. Ctrl-C and
-SIGTERM print one line (`hoap-drake: interrupted at t = 4.2 s; nothing written`) and exit with
-status 130 and 143. Drake's warning about rigid half spaces in deformable contact (the floor's
-half space; the project has no deformable bodies) is filtered out (`_DrakeNoiseFilter`).
+Errors print one line (`hoap-drake: error: ...`) and exit with status 2; `--debug` (before or
+after the command) shows the traceback instead. A run that completes but whose robot falls, or
+whose task fails, exits with status 1; one cut short by ``--duration`` exits 0 unless the robot
+fell (``truncated: true`` in its summary). Ctrl-C and SIGTERM print one line (`hoap-drake:
+interrupted at t = 4.2 s; nothing written`) and exit with status 130 and 143. Drake's two
+warnings about the floor's half space (no deformable contact with it; Meshcat does not draw
+it) are filtered out (`_DrakeNoiseFilter`).
 """
 
 from __future__ import annotations
@@ -57,10 +59,15 @@ class _DrakeNoiseFilter(logging.Filter):
     """Drops Drake's known-harmless warnings. The one today: registering the floor's half space
     (models/floor.sdf) makes Drake warn that rigid half spaces are not supported for deformable
     contact, on every run; the project has no deformable bodies. A box floor would avoid it but
-    moves the contact results (the standing baseline's CoP metrics), so the floor stays."""
+    moves the contact results (the standing baseline's CoP metrics), so the floor stays. And
+    Meshcat's that it does not display the half space, on every recorded run: the floor's
+    visual box is what a recording shows."""
 
     MESSAGES = ("Rigid (non-deformable) half spaces are not currently supported for "
-                "deformable contact",)
+                "deformable contact",
+                # The same half space in a recording: Meshcat draws the floor's visual box
+                # (models/floor.sdf), not its collision plane.
+                "Meshcat does not display HalfSpace geometry")
 
     def filter(self, record: logging.LogRecord) -> bool:
         message = record.getMessage()

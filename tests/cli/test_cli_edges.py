@@ -5,6 +5,9 @@ final line with the task's result, progress lines, help text for every option.""
 import argparse
 import json
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -159,3 +162,17 @@ def test_any_shorter_robot_run_is_cut_short_and_quiet_means_quiet(tmp_path, caps
     assert summary["task_failure_at_stop"] is None and summary["success"] is True
     assert cli.main(["run", "walk", "--duration", "-1", "--no-record"]) == 2
     assert "simulation_duration = -1.0" in capsys.readouterr().err
+
+
+def test_a_recorded_quiet_run_prints_only_its_last_line(tmp_path):
+    """In a process of its own (Drake warns once per process): Meshcat's "does not display
+    HalfSpace geometry" about the floor's collision plane is filtered like the other half-space
+    warning; the floor's visual box is what the recording shows."""
+    exe = Path(sys.executable).parent / "hoap-drake"
+    proc = subprocess.run([str(exe), "run", "standing", "--duration", "0.05", "--quiet", "--out",
+                           str(tmp_path / "run")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert proc.stdout.startswith("standing: cut short at 0.05 s") and \
+        proc.stdout.count("\n") == 1
+    assert (tmp_path / "run" / "recording.html").is_file()
