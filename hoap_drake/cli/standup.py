@@ -6,8 +6,8 @@
             [--executor serial|processes|dask] [--workers N] [--scheduler ADDR]
         human template (RTPM), imitation, innovation, KL and combined variants, hypothesis test,
         figures; with no DEMOS_DIR the synthetic set is generated first into DIR/demos;
-        --resume keeps every DE run's state in CKPT and goes on from it; the executor simulates
-        each DE population on its workers (the same result whichever)
+        --resume keeps every DE run's state in CKPT and goes on from it; the executor runs the
+        hypothesis test's stand-ups on its workers (the same result whichever)
     hoap-drake identify [FOLDER] --out DIR [--seed N] [--quiet] [--resume CKPT] [--executor ...]
         identify HOAP-3's 3-link model from the real stand-up recording (default: the shared
         folder, see ``hoap_drake.robot.recording``)
@@ -308,7 +308,7 @@ def add_subcommands(subparsers) -> None:
     learn.add_argument("--hypothesis-runs", type=int, default=35,
                        help="robot stand-ups for the hypothesis test (default 35; 0 skips it)")
     learn.add_argument("--quiet", action="store_true", help="no progress bars")
-    _add_scale_out_arguments(learn, "every DE population's simulations")
+    _add_scale_out_arguments(learn, "the hypothesis test's stand-ups")
     learn.set_defaults(func=_cmd_learn)
 
     identify = subparsers.add_parser(
