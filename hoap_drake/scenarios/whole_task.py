@@ -329,6 +329,20 @@ class WholeTaskHandles(door_task.DoorHandles):
     sequencer: typing.Any = None
     prepared: WholeTaskPrepared | None = None
 
+    def draw_scene(self, meshcat) -> None:
+        """What the robot perceived and planned, into the recording: the perceived boxes
+        (see-through, under ``perceived/``) and the COM path (``plan/com_path``)."""
+        from pydrake.math import RigidTransform, RotationMatrix
+
+        from hoap_drake.meshcat_draw import draw_box, draw_polyline
+
+        p = self.prepared
+        for o in p.perception.environment.obstacles:
+            draw_box(meshcat, f"perceived/{o.id}", o.size,
+                     RigidTransform(RotationMatrix(o.rotation), o.center))
+        if p.path is not None:
+            draw_polyline(meshcat, "plan/com_path", p.path, z=0.012)
+
 
 def _standup_and_blend(names, prepared, w, q_walk) -> PiecewisePolynomial:
     """The stand-up's desired state, then a smoothstep blend (`blend_duration`) into `q_walk`

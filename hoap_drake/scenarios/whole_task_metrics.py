@@ -48,7 +48,8 @@ def _skill_rows(handles, logs) -> list[dict]:
                "t_end_s": float(t[np.argmax(index > i)]) if done else None,
                "t_planned_end_s": s.t_end, "failure": None}
         if not done:
-            row["failure"] = (failure or "the run ended before its end condition was checked"
+            row["failure"] = ((failure or f"the run ended at t = {t[-1]:.2f} s, before the "
+                               f"skill's planned end ({s.t_end:.2f} s)")
                               if started else "not started")
             if started and failure and not failure.startswith(s.label):
                 row["failure"] = f"{s.label}: {failure}"
@@ -120,11 +121,14 @@ def whole_task_metrics(handles, logs: dict) -> dict:
             "path_clearance_required_m": p.path_stats["robot_radius_m"] + p.path_stats["margin_m"],
             **{k: v for k, v in p.path_stats.items() if k.startswith("rrt")},
         })
-        out["walk"] = walk_metrics(handles, h.stack, window(logs, p.t_walk_start))
+        walk = window(logs, p.t_walk_start)
+        out["walk"] = walk_metrics(handles, h.stack, walk) if len(walk["t"]) > 1 else None
     if h.timeline is not None:
-        door = door_metrics(handles, window(logs, h.timeline.approach))
-        out["door"] = door
-        out["door_angle_final_deg"] = door["door_angle_final_deg"]
+        door = window(logs, h.timeline.approach)
+        # A run that ended (fell, was cut short) before the door has no door metrics.
+        out["door"] = door_metrics(handles, door) if len(door["t"]) > 1 else None
+        out["door_angle_final_deg"] = (out["door"]["door_angle_final_deg"] if out["door"]
+                                       else None)
     return out
 
 
@@ -133,7 +137,7 @@ def whole_task_failure(metrics: dict) -> str | None:
         if not row["success"]:
             return row["failure"]
     door = metrics.get("door")
-    if door is not None:
+    if door:
         from hoap_drake.scenarios.door_metrics import door_failure
 
         why = door_failure(door)
@@ -156,10 +160,12 @@ def whole_task_plots(handles, logs: dict, plots_dir) -> list[Path]:
     plots_dir = Path(plots_dir)
     paths = [_top_view(handles, logs, plots_dir), _timeline(handles, logs, plots_dir)]
     paths += standup_plots(handles, window(logs, 0.0, h.schedule[0].t_end), plots_dir)
-    if p.path is not None:
-        paths += walk_plots(handles, h.stack, window(logs, p.t_walk_start), plots_dir)
-    if h.timeline is not None:
-        paths += door_plots(handles, window(logs, h.timeline.approach), plots_dir)
+    walk = window(logs, p.t_walk_start)
+    if p.path is not None and len(walk["t"]) > 1:
+        paths += walk_plots(handles, h.stack, walk, plots_dir)
+    door = window(logs, h.timeline.approach) if h.timeline is not None else None
+    if door is not None and len(door["t"]) > 1:
+        paths += door_plots(handles, door, plots_dir)
     return paths
 
 
