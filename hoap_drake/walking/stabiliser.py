@@ -7,24 +7,27 @@ The planner's COM (x_r, v_r, a_r per horizontal axis, eq. 2.64-2.75) is open loo
 stabiliser compares the estimate with it (delayed by `latency_samples`, the estimate's lag):
 e_xi = xi - xi_r.
 
-1. ZMP (ankle) feedback. The ZMP that makes e_xi decay at rate k is
+1. DCM feedback into the COM. The ZMP that makes e_xi decay at rate k is
    p_d = p_r + (1 + k / omega) e_xi, clamped into the planned support polygon shrunk by
-   `zmp_margin` (output ``zmp_desired``). HOAP-3 is position controlled, so the ZMP is moved
-   through the COM the IK is asked for: the offset Delta added to the plan's COM follows
-   -K e_xi (K = `com_gain`) through a first-order lag of `time_constant`, bounded by
-   `max_offset` and `max_offset_rate`, the DCM error low-passed first (`dcm_filter`: the
-   velocity estimate differences encoder counts). While the soles are flat this re-centres the COM on the plan (a drift d is
-   reduced to d / (1 + K)); it cannot stop a capture point that has left the support polygon:
-   then the ZMP sits on the edge and xi - edge grows as exp(omega t) whatever the body does
-   (docs/balance.md#what-a-zmp-cannot-do).
-2. Step adjustment. Once in single support the capture point leaves the stance sole, the LIPM
-   predicts the DCM error at touch-down, e_td = e_xi exp(omega tau) with tau the time to
-   touch-down (at most `prediction_horizon`: the robot is no LIPM, and the exponential
-   magnifies the estimate's millimetres); the landing footstep and every later one are moved
-   by e_td (the capture point's miss, where the foot must land to stand over it) when that
-   changes it by more than `step_threshold`, bounded by `max_step_shift` (and inwards by
-   `max_inward_shift`, so the feet do not collide), until `freeze_time` before touch-down. The shifts are an output
-   (``footstep_shifts``) that the planner and the walking controller re-plan from.
+   `zmp_margin` (output ``zmp_desired``, logged). HOAP-3 is position controlled: the
+   stabiliser acts through the COM the IK is asked for, an offset Delta added to the plan's
+   COM that follows -K e_xi (K = `com_gain`) through a first-order lag of `time_constant`,
+   bounded by `max_offset` and `max_offset_rate`, the DCM error low-passed first
+   (`dcm_filter`: the velocity estimate differences encoder counts). K > 0 pulls the COM
+   against the error; but accelerating the COM back needs the ZMP further towards the push,
+   on the sole's edge, which tips the foot. K < 0 (the default, -1) lets the COM give way along
+   the error by as much, so the ZMP stays back, the soles flat and the support whole; neither
+   changes the capture point's own divergence once the ZMP is on an edge (xi - edge grows as
+   exp(omega t) whatever the body does: docs/balance.md#what-a-zmp-cannot-do).
+2. Step adjustment (`step_adjustment`, off by default). Once in single support the capture
+   point leaves the stance sole, the LIPM predicts the DCM error at touch-down,
+   e_td = e_xi exp(omega tau) with tau the time to touch-down (at most `prediction_horizon`:
+   the robot is no LIPM, and the exponential magnifies the estimate's millimetres); the
+   landing footstep and every later one are moved by e_td (where the foot must land to stand
+   over the capture point) when that changes it by more than `step_threshold`, bounded by
+   `max_step_shift` (and inwards by `max_inward_shift`, so the feet do not collide), until
+   `freeze_time` before touch-down. The shifts are an output (``footstep_shifts``) that the
+   planner and the walking controller re-plan from.
 
 Why this design, and what it measures: docs/balance.md#stabiliser
 """
@@ -52,13 +55,16 @@ class StabiliserConfig:
       estimate: with ``enabled`` off, still add the sensors and the estimator (logged, not fed
         back), to compare the estimate with the plant.
       dcm_gain: k, the rate the desired ZMP asks the DCM error to decay at, 1/s.
-      com_gain: K, the COM offset per metre of DCM error (-K e_xi).
+      com_gain: K, the COM offset per metre of DCM error (-K e_xi): positive pulls the COM
+        against the error, negative (the default, -1) lets it give way along it, which the push
+        table measured as the better of the two (docs/balance.md).
       time_constant: the COM offset's first-order lag, s.
       max_offset_rate: the COM offset's largest rate, m/s.
       dcm_filter: the time constant of the low-pass on the DCM error, s.
       zmp_margin: the desired ZMP stays this far inside the support polygon, m.
       max_offset: the largest COM offset, m (per axis).
-      step_adjustment: move the landing footsteps with the capture point.
+      step_adjustment: move the landing footsteps with the capture point (off by default: it
+        lowered every pushed walk measured, docs/balance.md).
       step_threshold: the predicted miss at touch-down that moves a footstep, m.
       max_step_shift: the largest footstep shift [forward, lateral], m.
       max_inward_shift: the largest shift of a foot towards the other, m.
@@ -71,13 +77,13 @@ class StabiliserConfig:
     enabled: bool = False
     estimate: bool = False
     dcm_gain: float = 4.0
-    com_gain: float = 1.0
+    com_gain: float = -1.0
     time_constant: float = 0.1
     max_offset_rate: float = 0.1
     dcm_filter: float = 0.02
     zmp_margin: float = 0.005
     max_offset: float = 0.02
-    step_adjustment: bool = True
+    step_adjustment: bool = False
     step_threshold: float = 0.015
     max_step_shift: list[float] = dataclasses.field(default_factory=lambda: [0.04, 0.05])
     max_inward_shift: float = 0.01
@@ -88,7 +94,8 @@ class StabiliserConfig:
 
     def validate(self, where: str = "stabiliser") -> "StabiliserConfig":
         require_number(self.dcm_gain, f"{where}.dcm_gain", 0.0, 100.0, unit="1/s")
-        require_number(self.com_gain, f"{where}.com_gain", 0.0, 20.0)
+        require_number(self.com_gain, f"{where}.com_gain", -5.0, 20.0,
+                       why="negative: the COM gives way along the DCM error")
         require_number(self.time_constant, f"{where}.time_constant", 0.0, 2.0, lo_open=True,
                        unit="s")
         require_number(self.max_offset_rate, f"{where}.max_offset_rate", 0.0, 1.0, unit="m/s")

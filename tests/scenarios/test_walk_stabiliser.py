@@ -29,9 +29,14 @@ def test_off_adds_no_feedback_system_and_on_adds_them_all():
               "hoap3.sensors.imu", "hoap3.sensors.soles", "hoap3.state_estimator",
               "hoap3.stabiliser"):
         assert n in names
-    # The step adjustment re-plans the planner and the controller.
+    # Without step adjustment (the default) the plan is never re-planned; with it, the
+    # stabiliser's footstep_shifts feed the planner and the controller.
     stack = on.task.stack
     for system in (stack.planner, stack.controller):
+        assert not system.HasInputPort("footstep_shifts")
+    steps = BuildScenarioDiagram(_walk("task.stabiliser.enabled=true",
+                                       "task.stabiliser.step_adjustment=true")).task.stack
+    for system in (steps.planner, steps.controller):
         assert system.HasInputPort("footstep_shifts")
 
 
