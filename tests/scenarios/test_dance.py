@@ -133,7 +133,6 @@ def short_run(tmp_path_factory):
     return summary, dict(np.load(out / "logs.npz")), out
 
 
-@pytest.mark.slow
 def test_a_short_dance_in_contact(short_run):
     summary, logs, out = short_run
     m = summary["metrics"]
@@ -157,7 +156,6 @@ def test_a_short_dance_in_contact(short_run):
         assert (out / "plots" / f).is_file()
 
 
-@pytest.mark.slow
 def test_the_human_skeleton_is_in_the_scene_graph():
     from hoap_drake.scenarios.runner import BuildScenarioDiagram
     from hoap_drake.scenarios.station import make_meshcat
