@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import re
 import shutil
@@ -61,6 +62,13 @@ def _cmd_run(args) -> int:
     if args.layouts is not None:
         return _cmd_run_layouts(args)
     name, scenario = load_with_overrides(args.scenario, seed=args.seed, sets=args.set)
+    if args.order is not None:
+        if not hasattr(scenario.task, "order"):
+            raise ConfigError(f"--order: scenario {name}'s task ({type(scenario.task).__name__})"
+                              " takes no order; give whole_task")
+        # The order is text: given as a YAML string, whatever it holds (quotes, colons).
+        args.set = [*args.set, "task.order=" + json.dumps(args.order)]
+        name, scenario = load_with_overrides(args.scenario, seed=args.seed, sets=args.set)
     module = task_module(scenario.task)
     stop_at = None
     if args.duration is not None:
@@ -344,6 +352,9 @@ def add_subcommands(sub) -> None:
                           "reusing its cached result")
     run.add_argument("--quiet", action="store_true",
                      help="no progress bar and no phase lines (only the final line)")
+    run.add_argument("--order", metavar="TEXT",
+                     help="whole_task only: what the robot is told, e.g. \"open the door\" "
+                          "(the same as --set task.order=TEXT)")
     run.add_argument("--layouts", type=int, metavar="N",
                      help="whole_task only: run N rooms drawn at random (obstacles moved, a "
                           "passage kept; --seed S seeds the draw), writing layouts.csv / .json")

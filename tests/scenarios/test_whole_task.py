@@ -14,11 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from hoap_drake.errors import ConfigError, HoapDrakeError
+from hoap_drake.errors import ConfigError
 from hoap_drake.scenarios import whole_task
-from hoap_drake.scenarios.config import apply_overrides, load_scenario, shipped_scenarios
+from hoap_drake.scenarios.config import load_scenario, shipped_scenarios
 from hoap_drake.scenarios.runner import RunOptions, prepare_context, run_scenario
-from hoap_drake.scenarios.whole_task_metrics import _true_clearance  # noqa: F401
 
 
 @pytest.fixture(scope="module")
@@ -100,8 +99,10 @@ def test_an_order_for_part_of_the_task_plans_only_that(scenario):
 
 def test_refusals_and_bad_input(scenario, tmp_path):
     # A word the grammar does not know: at load, naming it.
-    with pytest.raises(ConfigError, match="jump"):
-        apply_overrides(copy.deepcopy(scenario), ["task.order=jump to the door"])
+    from hoap_drake.cli.scenarios import load_with_overrides
+
+    with pytest.raises(ConfigError, match="unknown word 'jump'"):
+        load_with_overrides("whole_task", sets=["task.order=jump to the door"])
     # An object the room lacks: the planner's reason.
     s = _with(scenario, order="open the window")
     room = whole_task.perceive_room(s, s.task.perception, prepare_context(RunOptions()))
@@ -149,3 +150,15 @@ def test_whole_task_succeeds(scenario, tmp_path):
     assert m["door_angle_final_deg"] >= m["door"]["door_pass_angle_deg"]
     assert m["path_clearance_min_m"] >= m["path_clearance_required_m"] - 0.01
     assert m["door"]["peak_torque_ratio_max"] < 1.0
+
+
+def test_cli_order_errors(capsys):
+    from hoap_drake.cli import main
+
+    assert main(["run", "whole_task", "--order", "jump to the door", "--no-record"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown word 'jump'" in err[0]
+    assert main(["run", "walk", "--order", "open the door"]) == 2
+    assert "takes no order" in capsys.readouterr().err
+    assert main(["run", "walk", "--layouts", "2"]) == 2
+    assert "not a whole task" in capsys.readouterr().err
