@@ -6,3 +6,5 @@ zmp_mae_m: 0.001020447351882472
 table_3_1_zmp_mae_m: 0.02399417487515735
 source: scripts/identify_simulated_hoap3.py --scenario stand_up_innovation (seed root
   0); the recording's files sha256 f0b1f805a65807ad815aee51bb85ca361c22c927899bd1f90ad3111a5c1e4a82
+problems: ['length(s) l3 at the bound of [0.05, 0.5] m: the box, not the data, set
+    them']

@@ -38,12 +38,14 @@ def main() -> None:
         masses=[float(v) for v in result.params.masses],
         zmp_mae_m=float(result.zmp_mae_m), table_3_1_zmp_mae_m=float(result.thesis_zmp_mae_m),
         source=(f"scripts/identify_simulated_hoap3.py --scenario {args.scenario} (seed root "
-                f"{scenario.random_seed}); the recording's files sha256 {hash_files(folder)}"))
+                f"{scenario.random_seed}); the recording's files sha256 {hash_files(folder)}"),
+        problems=list(result.problems))
     header = ("# The simulated HOAP-3's identified 3-link model (derived from the real stand-up\n"
               "# recording, which is not shipped). Written by scripts/identify_simulated_hoap3.py.\n")
     write_text_atomic(Path(args.out), header + yaml_dump_typed(model))
     print(f"wrote {args.out}: lengths {model.lengths} m, masses {model.masses} kg, ZMP MAE "
-          f"{model.zmp_mae_m * 1e3:.2f} mm (table 3.1: {model.table_3_1_zmp_mae_m * 1e3:.2f} mm)")
+          f"{model.zmp_mae_m * 1e3:.2f} mm (table 3.1: {model.table_3_1_zmp_mae_m * 1e3:.2f} mm)"
+          + "".join(f"; flagged: {p}" for p in model.problems))
 
 
 if __name__ == "__main__":

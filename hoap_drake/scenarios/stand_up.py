@@ -91,6 +91,8 @@ class IdentifiedModel:
       lengths, masses: `TriplePendulumParams` (m, kg).
       zmp_mae_m: the fit's ZMP error on the replay; table_3_1_zmp_mae_m: table 3.1's on it.
       source: how it was made (the scenario replayed, the recording's file hashes).
+      problems: what the identification's checks flagged (`fit_problems`: a length at its
+        bound, masses at theirs, a ZMP error a constant would match), kept with the numbers.
     """
 
     lengths: list[float] = dataclasses.field(default_factory=list)
@@ -98,6 +100,7 @@ class IdentifiedModel:
     zmp_mae_m: float = math.nan
     table_3_1_zmp_mae_m: float = math.nan
     source: str = ""
+    problems: list[str] = dataclasses.field(default_factory=list)
 
 
 def load_identified_model(path: str, where: str) -> IdentifiedModel:
