@@ -77,7 +77,7 @@ class StabiliserConfig:
     enabled: bool = False
     estimate: bool = False
     dcm_gain: float = 4.0
-    com_gain: float = -1.0
+    com_gain: float = -0.5
     time_constant: float = 0.1
     max_offset_rate: float = 0.1
     dcm_filter: float = 0.02
