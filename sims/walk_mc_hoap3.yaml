@@ -40,7 +40,7 @@ task: !WalkTask
   planner:
     method: preview
     # 0.29 m, 9 mm below the model's standing COM: at 0.299 m the 5 cm steps nearly straighten
-    # the trailing leg, and the stabiliser's COM offset then took it out of reach (a fall at
+    # the trailing leg, and a first stabiliser's COM offset took it out of reach (a fall at
     # t = 4.1 s, docs/balance.md); the open-loop walk holds at either height.
     zc: 0.29
     T: 0.005
