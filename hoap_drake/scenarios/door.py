@@ -423,7 +423,7 @@ def AddDoorSkill(station: Station, d: "DoorTask", prepared: DoorPrepared, stack:
     selector = AddBehaviourSelector(builder, prepared.selector)
     builder.Connect(task_state.GetOutputPort("xi"), selector.GetInputPort("state"))
     behaviour_filter = AddBehaviourFilter(builder, selector, timeline_durations(timeline),
-                                          d.selector_period)
+                                          d.selector_period, start_time=timeline.approach)
     ports["behaviour_selected"] = behaviour_filter.GetOutputPort("behaviour")
     ports["behaviour_belief"] = behaviour_filter.GetOutputPort("belief")
     ports["behaviour_selected_unfiltered"] = selector.GetOutputPort("behaviour")

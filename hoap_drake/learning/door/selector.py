@@ -400,20 +400,22 @@ class BehaviourFilter(LeafSystem):
       the filtered belief, as a float.
     - ``belief`` (4): the filtered belief ``P(b_k | e_1 .. e_k)``, sums to 1.
 
-    Discrete state: the belief (4), updated every ``period`` s (from t = ``period``) by
+    Discrete state: the belief (4), updated every ``period`` s (from t = ``start_time`` +
+    ``period``: the door behaviour's start, e.g. after a walk to the door) by
     `forward_step` with the transition matrix of `left_to_right_transitions` (``durations``:
     each behaviour's expected duration, s); it starts at ``initial`` (default: certainly
     ``approach``). The outputs read the state only (no direct feedthrough).
     """
 
-    def __init__(self, durations, period: float, initial=None):
+    def __init__(self, durations, period: float, initial=None, start_time: float = 0.0):
         super().__init__()
         self._A = left_to_right_transitions(durations, period)
         self._period = float(period)
         b0 = _initial_belief(initial)
         self._input = self.DeclareVectorInputPort("probabilities", len(BEHAVIOURS))
         self._belief = self.DeclareDiscreteState(b0)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._period, self._period, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, float(start_time) + self._period,
+                                                self._update)
         self.DeclareStateOutputPort("belief", self._belief)
         self.DeclareVectorOutputPort("behaviour", 1, self._calc_behaviour,
                                      prerequisites_of_calc={
@@ -433,10 +435,11 @@ class BehaviourFilter(LeafSystem):
 
 
 def AddBehaviourFilter(builder: DiagramBuilder, selector: BehaviourSelector, durations,
-                       period: float, *, name: str = "door.behaviour_filter") -> BehaviourFilter:
-    """Add a ``BehaviourFilter`` named ``name`` fed by ``selector``'s ``probabilities`` and
-    return it."""
-    system = builder.AddSystem(BehaviourFilter(durations, period))
+                       period: float, *, name: str = "door.behaviour_filter",
+                       start_time: float = 0.0) -> BehaviourFilter:
+    """Add a ``BehaviourFilter`` named ``name`` fed by ``selector``'s ``probabilities``,
+    filtering from `start_time` (s), and return it."""
+    system = builder.AddSystem(BehaviourFilter(durations, period, start_time=start_time))
     system.set_name(name)
     builder.Connect(selector.GetOutputPort("probabilities"), system.GetInputPort("probabilities"))
     return system
