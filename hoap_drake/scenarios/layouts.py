@@ -155,7 +155,15 @@ def run_layout(task: LayoutRun) -> dict:
     from hoap_drake.scenarios.config import load_scenario
     from hoap_drake.scenarios.runner import run_scenario
 
+    from hoap_drake.scenarios.runner import RunOptions, prepare_context
+    from hoap_drake.scenarios.whole_task import SEQUENCER_CHECK, plan_duration, prepare
+
     scenario = load_scenario(task.scenario_file)
+    # The walk around this room's obstacles may be longer than the shipped room's: the run
+    # lasts as long as the plan (the prepare step is cached, so the run reuses it).
+    need = plan_duration(scenario, prepare(scenario, prepare_context(RunOptions())))
+    scenario.simulation_duration = max(scenario.simulation_duration,
+                                       math.ceil(need + SEQUENCER_CHECK + 0.5))
     summary = run_scenario(scenario, "whole_task", Path(task.out_dir), quiet=True, record=False)
     m = summary.get("metrics") or {}
     return {"success": bool(summary["success"]), "failure": summary.get("failure"),

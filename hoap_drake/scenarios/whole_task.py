@@ -304,6 +304,18 @@ def prepare(scenario, context) -> WholeTaskPrepared:
                              timings)
 
 
+def plan_duration(scenario, prepared: WholeTaskPrepared) -> float:
+    """When the planned skills end, s (the run must last `SEQUENCER_CHECK` longer)."""
+    kinds = [s.name for s in prepared.plan.skills]
+    if "open_door" in kinds:
+        _, timeline = door_task.door_walks(prepared.door.plan, scenario.task.door,
+                                           before=[prepared.walk_plan])
+        return float(timeline.end)
+    if "walk_to" in kinds:
+        return float(prepared.walk_plan.duration)
+    return float(prepared.t_standup_end)
+
+
 def before_finalize(scenario, prepared: WholeTaskPrepared):
     if prepared.door is None:
         return None
