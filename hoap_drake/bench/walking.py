@@ -7,6 +7,8 @@
 - ``preview_plan``: the preview COM plan of the 12-step walk's ZMP reference (2353 samples),
   against Drake's `ZmpPlanner` on the same reference.
 - ``mpc_step``: one linear-MPC solve of the walk (the scenario's MPC settings), median.
+- ``feedback``: the realtime factor of a 4-step walk open loop, with HOAP-3's sensors and the
+  state estimator, and with the stabiliser (issue 13), as ratios to the open loop.
 - ``ik``: per sample, the analytic leg IK, the whole-body COM IK (warm) and Drake's
   `InverseKinematics` on the same targets (`bench_ik`).
 """
@@ -36,7 +38,8 @@ from hoap_drake.walking.ik import (
 )
 from hoap_drake.walking.whole_body_ik import WholeBodyIK, drake_ik_reference
 
-__all__ = ["run_benchmarks", "table_rows", "walk_rtfs", "planner_costs", "bench_ik"]
+__all__ = ["run_benchmarks", "table_rows", "walk_rtfs", "feedback_rtfs", "planner_costs",
+           "bench_ik"]
 
 
 def _bare_plant(builder, scenario):
@@ -68,6 +71,24 @@ def walk_rtfs(scenario) -> tuple[float, float]:
     start = time.perf_counter()
     bare.AdvanceTo(t[-1])
     return project, t[-1] / (time.perf_counter() - start)
+
+
+def feedback_rtfs(scenario, n_steps: int = 4, duration: float = 5.4) -> dict:
+    """Realtime factors of a short walk (`scenario` with `n_steps`, `duration` s), open loop, with the
+    sensors and the estimator (``task.stabiliser.estimate``), and with the stabiliser
+    (``enabled``), in that order in one round (issue 13's cost of the feedback)."""
+    from hoap_drake.scenarios.config import apply_overrides
+
+    out = {}
+    for name, extra in (("open_loop", []), ("estimate", ["task.stabiliser.estimate=true"]),
+                        ("stabiliser", ["task.stabiliser.enabled=true"])):
+        s = apply_overrides(scenario, [f"task.n_steps={n_steps}",
+                                       f"simulation_duration={duration}", *extra])
+        handles, simulator, wall = simulate(s, meshcat=None, quiet=True)
+        if handles.monitor.failure:
+            raise RuntimeError(f"benchmark walk ({name}) failed: {handles.monitor.failure}")
+        out[name] = simulator.get_context().get_time() / wall
+    return out
 
 
 def planner_costs(scenario) -> dict:
@@ -176,8 +197,13 @@ def run_benchmarks(repeats: int = 3) -> dict:
     walk = load_scenario(shipped_scenarios()["walk"])
     raw = {"walk_rtf": [], "walk_bare_plant_rtf": [], "preview_plan_s": [],
            "drake_zmp_planner_s": [], "mpc_step_s": [], "ik_leg_s": [], "ik_whole_body_s": [],
-           "ik_drake_s": []}
+           "ik_drake_s": [], "walk4_rtf": [], "walk4_estimate_rtf": [],
+           "walk4_stabiliser_rtf": []}
     for _ in range(repeats):
+        feedback = feedback_rtfs(walk)
+        raw["walk4_rtf"].append(feedback["open_loop"])
+        raw["walk4_estimate_rtf"].append(feedback["estimate"])
+        raw["walk4_stabiliser_rtf"].append(feedback["stabiliser"])
         project, bare = walk_rtfs(walk)
         raw["walk_rtf"].append(project)
         raw["walk_bare_plant_rtf"].append(bare)
@@ -198,6 +224,8 @@ def run_benchmarks(repeats: int = 3) -> dict:
             "walk_over_bare": med["walk_rtf"] / med["walk_bare_plant_rtf"],
             "preview_over_drake_zmp_planner": med["preview_plan_s"] / med["drake_zmp_planner_s"],
             "drake_ik_over_whole_body_ik": med["ik_drake_s"] / med["ik_whole_body_s"],
+            "estimate_over_open_loop": med["walk4_estimate_rtf"] / med["walk4_rtf"],
+            "stabiliser_over_open_loop": med["walk4_stabiliser_rtf"] / med["walk4_rtf"],
         },
         "raw": raw,
     }
@@ -221,4 +249,9 @@ def table_rows(results: dict) -> list[tuple[str, str, str]]:
          "1.00"),
         ("Drake InverseKinematics, per sample", f"{med['ik_drake_s'] * 1e3:.2f} ms",
          f"{ratios['drake_ik_over_whole_body_ik']:.1f}"),
+        ("walk, 4 steps, open loop", f"{med['walk4_rtf']:.2f}x", "1.00"),
+        ("walk, 4 steps, + sensors and estimator", f"{med['walk4_estimate_rtf']:.2f}x",
+         f"{ratios['estimate_over_open_loop']:.2f}"),
+        ("walk, 4 steps, + stabiliser", f"{med['walk4_stabiliser_rtf']:.2f}x",
+         f"{ratios['stabiliser_over_open_loop']:.2f}"),
     ]
