@@ -27,7 +27,7 @@ from hoap_drake.io import check_output_dir, write_text_atomic
 from hoap_drake.parallel import add_executor_arguments
 
 #: The main job: the richest scenario that works today.
-MAIN_SCENARIO = "door"
+MAIN_SCENARIO = "whole_task"
 
 
 def load_with_overrides(name_or_path: str, *, seed=None, duration=None, sets=()):
@@ -151,6 +151,7 @@ def _progress_lines(name: str, show: bool):
 #: The metrics that state a task's result, in the order the final line gives them: (keys,
 #: format). A run shows those whose keys its summary holds.
 RESULT_METRICS = (
+    (("skills_succeeded", "skills_planned", "order"), "{} of {} skills done of {!r}"),
     (("door_angle_max_deg", "door_angle_final_deg", "door_pass_angle_deg"),
      "door opened to {:.1f} deg (final {:.1f}, pass {:.1f})"),
     (("footsteps_within_10mm", "steps_planned"), "{} of {} footsteps within 10 mm"),

@@ -19,10 +19,12 @@ a failure ends the run with the skill's name). The world frame is the door's fra
 the door scenario): the room, the chair and the obstacles are placed around it.
 
 Metrics: ``task_success``, ``order``, ``plan``, ``skills`` (per skill: name, success,
-t_start_s, t_end_s, failure), ``path_length_m``, ``path_clearance_min_m`` (the COM path to the
-true obstacles but the chair it starts at; ``chair_clearance_start_m`` beside it),
-``door_angle_final_deg``, ``fell``, the perception's accuracy, and each skill's own metrics
-under ``stand_up``, ``walk`` and ``door``.
+t_start_s, t_end_s, failure, wall_s), ``skills_succeeded`` of ``skills_planned``,
+``stood_up`` and ``seat_off_time_s``, ``path_length_m``, ``path_clearance_min_m`` (the COM path
+to the true obstacles but the chair it starts at; ``chair_clearance_start_m`` beside it),
+``door_angle_max_deg`` / ``door_angle_final_deg`` against ``door_pass_angle_deg``, ``fell``,
+the perception's accuracy, the prepare stages' wall times, and each skill's own metrics under
+``stand_up``, ``walk`` and ``door``.
 Derivations and findings: docs/whole_task.md
 """
 

@@ -110,8 +110,12 @@ def whole_task_metrics(handles, logs: dict) -> dict:
         walls = monitor.wall_times(time.perf_counter())
         for row, wall in zip(rows, walls):
             row["wall_s"] = wall
+    out["skills_planned"] = len(rows)
+    out["skills_succeeded"] = sum(1 for r in rows if r["success"])
     su_end = h.schedule[0].t_end
     out["stand_up"] = standup_metrics(handles, window(logs, 0.0, su_end))
+    out["stood_up"] = out["stand_up"]["stood_up"]
+    out["seat_off_time_s"] = out["stand_up"]["seat_off_time_s"]
     if p.path is not None:
         clearance, chair = _true_clearance(handles)
         out.update({
@@ -127,8 +131,8 @@ def whole_task_metrics(handles, logs: dict) -> dict:
         door = window(logs, h.timeline.approach)
         # A run that ended (fell, was cut short) before the door has no door metrics.
         out["door"] = door_metrics(handles, door) if len(door["t"]) > 1 else None
-        out["door_angle_final_deg"] = (out["door"]["door_angle_final_deg"] if out["door"]
-                                       else None)
+        for key in ("door_angle_max_deg", "door_angle_final_deg", "door_pass_angle_deg"):
+            out[key] = out["door"][key] if out["door"] else None
     return out
 
 
