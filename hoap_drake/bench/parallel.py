@@ -17,7 +17,9 @@
 - the stand-up imitation + innovation (DE 24 x 35 + 24 x 30, the robust setup: the reward of
   the 3-link model identified on the simulated HOAP-3, the constraints on it and on table
   3.1's), goal <= 10 s: serially, its best executor (the innovation needs the imitation's
-  answer, and a population gains nothing from being split: the row above).
+  answer, and a population gains nothing from being split: the row above);
+- the door learning's DE (`door_de_generations`, default `DoorLearnConfig`): runs, generations
+  and milliseconds per generation, against the executors' overhead per task.
 
 The machine has 2 cores (shared with whatever else runs) and the main process runs the
 scheduler and the collection too: the ratios are of this machine.
@@ -154,6 +156,31 @@ def imitation_innovation(executor=None) -> dict:
             "innovation_q_via": inn.q_via.tolist()}
 
 
+def door_de_generations() -> dict:
+    """The door learning's DE runs counted and timed (``solve_de`` wrapped in its module)."""
+    from hoap_drake.learning.door import search
+    from hoap_drake.learning.door.config import DoorLearnConfig
+    from hoap_drake.learning.door.learn import learn_door
+
+    real = search.solve_de
+    stats = {"runs": 0, "generations": 0, "de_s": 0.0}
+
+    def counted(prog, options):
+        res = real(prog, options)
+        stats["runs"] += 1
+        stats["generations"] += res.generations + 1   # and the initial population
+        stats["de_s"] += res.wall_time_s
+        return res
+
+    search.solve_de = counted
+    try:
+        learn_door(None, DoorLearnConfig())
+    finally:
+        search.solve_de = real
+    stats["ms_per_generation"] = 1000.0 * stats["de_s"] / stats["generations"]
+    return stats
+
+
 def _one_round() -> dict:
     from hoap_drake.parallel import make_executor
 
@@ -185,6 +212,7 @@ def _one_round() -> dict:
     one, many = _rows_cost()
     out["rows"] = {"one_s": one, "many_s": many}
     out["learning"] = {"serial_s": imitation_innovation()["wall_s"]}
+    out["door"] = door_de_generations()
     return out
 
 
@@ -207,6 +235,10 @@ def run_benchmarks(repeats: int = 3) -> dict:
     results["rows_many_s"] = statistics.median(r["rows"]["many_s"] for r in rounds)
     results["learning_serial_s"] = statistics.median(r["learning"]["serial_s"] for r in rounds)
     results["learning_goal_s"] = 10.0
+    results["door_de_runs"] = rounds[0]["door"]["runs"]
+    results["door_de_generations"] = rounds[0]["door"]["generations"]
+    results["door_de_ms_per_generation"] = statistics.median(
+        r["door"]["ms_per_generation"] for r in rounds)
     return results
 
 
@@ -245,4 +277,9 @@ def table_rows(results: dict) -> list[tuple[str, str, str]]:
                      f"{r[f'{kind}_hypothesis_speedup']:.2f}x serial"))
     rows.append(("stand-up imitation + innovation (robust, DE 24x35 + 24x30), serial (its best)",
                  f"{r['learning_serial_s']:.1f} s", f"goal <= {r['learning_goal_s']:.0f} s"))
+    if "door_de_ms_per_generation" in r:
+        rows.append((f"door learning DE, per generation ({r['door_de_runs']} runs, "
+                     f"{r['door_de_generations']} generations), serial",
+                     f"{r['door_de_ms_per_generation']:.1f} ms",
+                     "below the executors' overhead per task: kept in one process"))
     return rows

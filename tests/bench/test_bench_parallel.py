@@ -29,6 +29,8 @@ def test_table_rows():
     assert rows[11][1] == "250 ms" and rows[12][2] == "0.91 of 24 via points' 550 ms"
     assert rows[-2][2] == "1.80x serial"
     assert rows[-1][1:] == ("15.0 s", "goal <= 10 s")
+    fake.update(door_de_runs=46, door_de_generations=1176, door_de_ms_per_generation=1.14)
+    assert bench.table_rows(fake)[-1][1] == "1.1 ms"
 
 
 def test_the_robust_setup_has_two_models():
@@ -46,4 +48,4 @@ def test_listed_in_hoap_drake_bench():
 def test_run_benchmarks():
     results = bench.run_benchmarks(repeats=1)
     assert all(results[f"{kind}_runs_succeeded"] == bench.N_RUNS for kind in bench.KINDS)
-    assert len(bench.table_rows(results)) == 17
+    assert len(bench.table_rows(results)) == 18
