@@ -15,7 +15,7 @@ from hoap_drake.cli import main
 from hoap_drake.robot.recording import shared_standup_dir
 
 CHEAP = ["standing", "sway", "perception"]
-LONG = ["walk", "walk_curve", "door", "dance"]
+LONG = ["walk", "walk_curve", "door", "dance", "whole_task"]
 NEED_RECORDING = ["stand_up", "stand_up_imitation", "stand_up_innovation", "fractional"]
 
 

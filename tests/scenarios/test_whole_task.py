@@ -76,7 +76,7 @@ def test_path_keeps_clear_of_the_true_obstacles(prepared, scenario):
     np.testing.assert_allclose(path[-1], goal[:2], atol=1e-6)
     others = [o for o in prepared.perception.truth if o.id != "chair"]
     space = free_space(Environment(Plane(np.array([0.0, 0.0, 1.0]), 0.0), tuple(others),
-                       prepared.perception.environment.bounds), 0.0, 0.0)
+                       prepared.perception.environment.bounds), 1e-9, 0.0)
     required = prepared.path_stats["robot_radius_m"] + prepared.path_stats["margin_m"]
     # Clearance beyond the first segment (which leaves the chair straight ahead).
     assert path_clearance(space, path[1:]) >= required - 0.01
