@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import io
 import json
 import logging
 import math
@@ -37,7 +38,7 @@ import numpy as np
 from scipy.optimize import NonlinearConstraint
 
 from hoap_drake.errors import ConfigError, DataError, HoapDrakeError
-from hoap_drake.io import write_npz_atomic
+from hoap_drake.io import write_bytes_atomic
 
 __all__ = [
     "DeOptions",
@@ -519,11 +520,24 @@ def _save_state(folder: Path, solver, meta: dict) -> None:
     # index the samples are drawn from, the dithered F, the evaluation count.
     meta = dict(meta, rng=solver.random_number_generator.bit_generator.state,
                 nfev=int(solver._nfev), scale=np.asarray(solver.scale, dtype=float).tolist())
-    write_npz_atomic(folder / CHECKPOINT_FILE, population=solver.population,
-                     random_population_index=solver._random_population_index,
-                     population_energies=solver.population_energies, feasible=solver.feasible,
-                     constraint_violation=solver.constraint_violation,
-                     meta=np.array(json.dumps(meta)))
+    buf = io.BytesIO()
+    try:
+        np.savez_compressed(buf, population=solver.population,
+                            random_population_index=solver._random_population_index,
+                            population_energies=solver.population_energies,
+                            feasible=solver.feasible,
+                            constraint_violation=solver.constraint_violation,
+                            meta=np.array(json.dumps(meta)))
+    except Exception as e:
+        # Ctrl-C / SIGTERM inside zipfile's writer surfaces as zipfile's own error when the
+        # archive closes: raise the interruption itself (the CLI's one line, exit 130 / 143).
+        context = e.__context__
+        while context is not None:
+            if not isinstance(context, Exception):
+                raise context from None
+            context = context.__context__
+        raise
+    write_bytes_atomic(folder / CHECKPOINT_FILE, buf.getvalue())
 
 
 def _load_state(folder: Path, fingerprint: str, description: str) -> dict | None:

@@ -119,3 +119,28 @@ def test_an_infeasible_run_resumes_to_the_same_error(tmp_path):
     with pytest.raises(InfeasibleProgramError) as again:
         solve_de(program(), options)
     assert str(first.value) == str(again.value)
+
+
+def test_an_interruption_while_saving_is_raised_as_itself(tmp_path, monkeypatch):
+    # Ctrl-C inside numpy's zip writer makes zipfile fail to close; the interruption, not
+    # zipfile's ValueError, reaches the caller, and the state saved before stays whole.
+    import numpy.lib.format as npformat
+
+    options = dataclasses.replace(OPTIONS, max_generations=2, checkpoint=tmp_path)
+    solve_de(_program()[0], options)
+    before = (tmp_path / CHECKPOINT_FILE).read_bytes()
+    real = npformat.write_array
+    calls = [0]
+
+    def interrupted(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(npformat, "write_array", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        solve_de(_program()[0], dataclasses.replace(options, checkpoint=tmp_path / "new"))
+    monkeypatch.setattr(npformat, "write_array", real)
+    assert not (tmp_path / "new" / CHECKPOINT_FILE).exists()
+    assert (tmp_path / CHECKPOINT_FILE).read_bytes() == before
