@@ -129,9 +129,9 @@ def test_known_optimum_is_recovered():
     captured = {}
     real = dl.imitate
 
-    def spy(task, H, *, seed, progress=False):
+    def spy(task, H, *, seed, progress=False, checkpoint=None):
         captured["task"] = task
-        return real(task, H, seed=seed, progress=progress)
+        return real(task, H, seed=seed, progress=progress, checkpoint=checkpoint)
 
     dl.imitate = spy
     try:
