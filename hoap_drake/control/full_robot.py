@@ -57,6 +57,10 @@ __all__ = [
     "FullRobotRun",
     "simulate_full_robot",
     "joint_reference",
+    "zero_driven_pd_gains",
+    "AddPendulumStateMap",
+    "ConnectLegPitchController",
+    "desired_pendulum_map",
 ]
 
 #: The joints the reduced-model controller drives (per leg: hip, knee, ankle pitch).
@@ -159,6 +163,49 @@ def _torque_map(plant, model) -> np.ndarray:
     return M
 
 
+def zero_driven_pd_gains(plant, joints=DRIVEN_JOINTS) -> None:
+    """Remove the in-plant PD of the actuators of ``joints`` (before ``Finalize``): both gains
+    zero removes the controller; the actuator order and effort limits stay."""
+    for a in plant.GetJointActuatorIndices():
+        act = plant.get_mutable_joint_actuator(a)
+        if act.joint().name() in joints:
+            act.set_controller_gains(PdControllerGains(p=0.0, d=0.0))
+
+
+def AddPendulumStateMap(builder, plant, model):
+    """A ``MatrixGain`` named ``pendulum_angles``: plant state -> the pendulum state
+    ``(q1, q1dot, q2, q2dot, q3, q3dot)`` (the module docstring's angle map)."""
+    state_map = builder.AddSystem(MatrixGain(_pendulum_state_map(plant, model)))
+    state_map.set_name("pendulum_angles")
+    builder.Connect(plant.get_state_output_port(), state_map.get_input_port())
+    return state_map
+
+
+def ConnectLegPitchController(builder, plant, model, controller, state_map):
+    """Wire a controller with ports ``state`` (the pendulum state) and ``torque`` (the
+    generalised forces ``Q``, N m) to the six driven joints: ``state_map`` (from
+    `AddPendulumStateMap`) into ``state``; ``torque`` through the ``joint_torques``
+    ``MatrixGain`` (``tau = -u / 2`` per leg) into the plant's actuation input. Returns the
+    torque map (its output: the commanded joint torques before the plant's effort clamp)."""
+    builder.Connect(state_map.get_output_port(), controller.GetInputPort("state"))
+    torque_map = builder.AddSystem(MatrixGain(_torque_map(plant, model)))
+    torque_map.set_name("joint_torques")
+    builder.Connect(controller.GetOutputPort("torque"), torque_map.get_input_port())
+    builder.Connect(torque_map.get_output_port(), plant.get_actuation_input_port(model))
+    return torque_map
+
+
+def desired_pendulum_map(plant, model) -> np.ndarray:
+    """(3, 2 n_actuators) matrix: a desired joint state ``[q; v]`` in actuator order -> the
+    pendulum angles ``(q1, q2, q3)`` (the same angle map as the measured state)."""
+    names = [j.name() for j in actuated_joints(plant, model)]
+    D = _pendulum_state_map(plant, model)
+    out = np.zeros((3, 2 * len(names)))
+    for k, n in enumerate(names):
+        out[:, k] = D[0::2, plant.GetJointByName(n, model).position_start()]
+    return out
+
+
 def _add_plant(builder, scenario, payload: float, payload_height: float, driven: bool):
     plant, scene_graph = AddMultibodyPlant(scenario.plant_config, builder)
     parser = Parser(plant)
@@ -178,10 +225,7 @@ def _add_plant(builder, scenario, payload: float, payload_height: float, driven:
         plant.RegisterVisualGeometry(body, RigidTransform(), Box(size, size, size), "payload_visual",
                                      np.array([0.9, 0.6, 0.1, 1.0]))
     if driven:
-        for a in plant.GetJointActuatorIndices():
-            act = plant.get_mutable_joint_actuator(a)
-            if act.joint().name() in DRIVEN_JOINTS:
-                act.set_controller_gains(PdControllerGains(p=0.0, d=0.0))
+        zero_driven_pd_gains(plant)
     plant.Finalize()
     return plant, scene_graph, model
 
@@ -224,9 +268,7 @@ def BuildFullRobotLoop(scenario, reference: StandupReference, mode: str, *,
     desired.set_name("hoap3.joint_reference")
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(model))
     na = plant.num_actuators(model)
-    state_map = builder.AddSystem(MatrixGain(_pendulum_state_map(plant, model)))
-    state_map.set_name("pendulum_angles")
-    builder.Connect(plant.get_state_output_port(), state_map.get_input_port())
+    state_map = AddPendulumStateMap(builder, plant, model)
     controller = None
     u_initial = None
     if driven:
@@ -236,11 +278,7 @@ def BuildFullRobotLoop(scenario, reference: StandupReference, mode: str, *,
         controller = builder.AddSystem(GainScheduledController(
             gains, schedule, approximation or ApproximationConfig(), time_period, u_initial))
         builder.Connect(source.get_output_port(), controller.GetInputPort("reference"))
-        builder.Connect(state_map.get_output_port(), controller.GetInputPort("state"))
-        torque_map = builder.AddSystem(MatrixGain(_torque_map(plant, model)))
-        torque_map.set_name("joint_torques")
-        builder.Connect(controller.GetOutputPort("torque"), torque_map.get_input_port())
-        builder.Connect(torque_map.get_output_port(), plant.get_actuation_input_port(model))
+        ConnectLegPitchController(builder, plant, model, controller, state_map)
     else:
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(na)))
         builder.Connect(zero.get_output_port(), plant.get_actuation_input_port(model))

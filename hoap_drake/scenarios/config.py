@@ -28,6 +28,7 @@ from hoap_drake.scenarios.disturbances import Disturbance, validate_disturbances
 from hoap_drake.scenarios.dance import DanceTask
 from hoap_drake.scenarios.door import DoorTask
 from hoap_drake.scenarios.fractional import FractionalTask
+from hoap_drake.scenarios.fractional_full import FractionalFullTask
 from hoap_drake.scenarios.perception import PerceptionTask
 from hoap_drake.scenarios.posture import PostureTask
 from hoap_drake.scenarios.stand_up import StandUpTask
@@ -38,7 +39,7 @@ from hoap_drake.scenarios.whole_task import WholeTask
 
 #: The task variants a scenario can hold, tagged in YAML by the class name (``!WalkTask``).
 TaskConfig = typing.Union[PostureTask, WalkTask, StandUpTask, DoorTask, FractionalTask,
-                          PerceptionTask, DanceTask, WholeTask]
+                          PerceptionTask, DanceTask, WholeTask, FractionalFullTask]
 TASK_TYPES = typing.get_args(TaskConfig)
 
 #: The ranges of the common fields (`validate_scenario`): the longest run, s; the plant's time

@@ -117,9 +117,11 @@ def prepare_context(options: RunOptions) -> PrepareContext:
 
 
 def BuildScenarioDiagram(scenario, meshcat: Meshcat | None = None, *,
-                         context: PrepareContext | None = None) -> ScenarioHandles:
-    """The scenario's prepare step and its station diagram (a robot task)."""
-    module = task_module(scenario.task)
+                         context: PrepareContext | None = None,
+                         module=None) -> ScenarioHandles:
+    """The scenario's prepare step and its station diagram (a robot task); `module` stands in
+    for the task's module (an object with the same interface) when given."""
+    module = module or task_module(scenario.task)
     context = context or prepare_context(RunOptions())
     prepared = module.prepare(scenario, context)
     return BuildStation(scenario, module, prepared, meshcat)
@@ -127,14 +129,15 @@ def BuildScenarioDiagram(scenario, meshcat: Meshcat | None = None, *,
 
 def simulate(scenario, *, meshcat: Meshcat | None = None, quiet: bool = True,
              context: PrepareContext | None = None, phase: str = "simulating",
-             stop_at: float | None = None):
+             stop_at: float | None = None, module=None):
     """Prepares, builds and runs the scenario; returns (handles, simulator, wall_time).
 
     With a `meshcat`, the run is recorded into it (`meshcat.StaticHtml()` afterwards); the
     fall monitor's verdict is ``handles.monitor.failure``. `phase` names the simulation in
-    `PROGRESS` while it advances; `stop_at` ends it before ``simulation_duration``.
+    `PROGRESS` while it advances; `stop_at` ends it before ``simulation_duration``; `module`
+    as in `BuildScenarioDiagram`.
     """
-    handles = BuildScenarioDiagram(scenario, meshcat, context=context)
+    handles = BuildScenarioDiagram(scenario, meshcat, context=context, module=module)
     simulator = Simulator(handles.diagram)
     ApplySimulatorConfig(scenario.simulator_config, simulator)
     root = simulator.get_mutable_context()
