@@ -48,11 +48,11 @@ task: !FractionalFullTask
   chapter5:
     enabled: true
     scenario: fractional
-    population: 40
-    generations: 15
+    population: null        # null: chapter 5's own budget (3 x 27|29 members, 50 generations),
+    generations: null       # so the rerun differs from `hoap-drake run fractional` in the fitness only
     sweep: true
   sweep:
-    added_mass: [0.0, 1.0, 2.0]
+    added_mass: [0.0, 0.5, 1.0, 1.5, 2.0, 2.5]
     payload_height: [0.084, 0.2]
   executor: processes
   workers: 2

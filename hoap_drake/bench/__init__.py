@@ -5,7 +5,8 @@ One module per chapter, each with ``run_benchmarks(repeats) -> dict`` and ``tabl
 `robot` (standing against the bare plant, ch. 2), `walking` (the walk against the bare plant
 replaying it, preview plan against `ZmpPlanner`, MPC, IK; ch. 2), `standup` (ch. 3), `door`
 (ch. 4), `control` (ch. 5), `perception` (ch. 6), `orders` (the decision module, 6.5 /
-7.3), `parallel` (the executor), `dance` (retargeting and the dance, 2.4). `run_benchmarks`
+7.3), `parallel` (the executor), `dance` (retargeting and the dance, 2.4), `whole_task`,
+`fractional_full` (ch. 5's controllers on the full robot, issue 16). `run_benchmarks`
 runs them in that order;
 `print_table` prints their rows. The machine is noisy (2 cores): every figure is a median of
 ``repeats`` runs, and every ratio is between runs of the same round.
@@ -22,7 +23,8 @@ CHAPTER_BENCHMARKS = ("hoap_drake.bench.robot", "hoap_drake.bench.walking",
                       "hoap_drake.bench.standup", "hoap_drake.bench.door",
                       "hoap_drake.bench.control", "hoap_drake.bench.perception",
                       "hoap_drake.bench.orders", "hoap_drake.bench.parallel",
-                      "hoap_drake.bench.dance", "hoap_drake.bench.whole_task")
+                      "hoap_drake.bench.dance", "hoap_drake.bench.whole_task",
+                      "hoap_drake.bench.fractional_full")
 
 
 def run_benchmarks(repeats: int = 3, quiet: bool = True, modules=CHAPTER_BENCHMARKS) -> dict:

@@ -192,14 +192,15 @@ def _as_full_matrix_population(X: np.ndarray, kind: str) -> np.ndarray:
 def solve_batch_de(batch: typing.Callable[[np.ndarray], dict], bounds, *, seed: int,
                    population_size: int, generations: int, x0=None,
                    torque_limited: bool = False, description: str = "tuning",
-                   progress: bool = False, checkpoint=None):
+                   progress: bool = False, checkpoint=None, mutation=(0.5, 1.0),
+                   recombination: float = 0.7, strategy: str = "best1bin"):
     """DE over the box ``bounds`` with `hoap_drake.optim.de.solve_de`.
 
     ``batch(X)`` maps a population ``(S, d)`` to ``{"cost": (S,)}`` (and ``"torque_ratio":
     (S,)``, the peak commanded torque over the manual's peak, when ``torque_limited``: then
     ``torque_ratio <= 1`` is a constraint). Each candidate is evaluated once (``RowCache``).
-    Returns the ``DeResult`` (the best candidate even if it breaks the torque constraint:
-    its ``feasible`` says so)."""
+    ``mutation``, ``recombination``, ``strategy``: as `DeOptions`. Returns the ``DeResult``
+    (the best candidate even if it breaks the torque constraint: its ``feasible`` says so)."""
     lo = np.array([b[0] for b in bounds], dtype=float)
     hi = np.array([b[1] for b in bounds], dtype=float)
     prog = MathematicalProgram()
@@ -213,7 +214,9 @@ def solve_batch_de(batch: typing.Callable[[np.ndarray], dict], bounds, *, seed: 
     options = DeOptions(seed=int(seed), population_size=int(population_size),
                         max_generations=int(generations),
                         x0=None if x0 is None else np.clip(np.asarray(x0, float), lo, hi),
-                        description=description, progress=progress, checkpoint=checkpoint)
+                        description=description, progress=progress, checkpoint=checkpoint,
+                        mutation=mutation, recombination=float(recombination),
+                        strategy=strategy)
     return solve_de(prog, options, require_feasible=False)
 
 
@@ -257,7 +260,10 @@ def tune_region_robust(setup, region: int, kind: str, cases, seed: int, *,
     result = solve_batch_de(batch, b, seed=seed,
                             population_size=population_size or c.tuning.popsize * n,
                             generations=generations or c.tuning.maxiter, x0=start,
-                            description=f"{kind} region {region} (robust)")
+                            description=f"{kind} region {region} (robust)",
+                            mutation=tuple(c.tuning.mutation) if len(c.tuning.mutation) == 2
+                            else c.tuning.mutation[0],
+                            recombination=c.tuning.recombination, strategy=c.tuning.strategy)
     from hoap_drake.control.tuning import decode
 
     kp, ki, kd, lam, mu = decode(result.x, kind, 3,

@@ -102,15 +102,22 @@ class Chapter5Rerun:
 
     Attributes:
       enabled: run it. scenario: the ``FractionalTask`` scenario whose config it reuses.
-      population, generations: the DE budget per region (the thesis: 50 generations).
-      sweep: run that scenario's mismatch sweep on the robust gains.
+      population, generations: the DE budget per region; null: chapter 5's own (its
+        ``tuning.popsize`` x the parameter count, ``tuning.maxiter``; the thesis: 50), so the
+        rerun differs from chapter 5 in the fitness alone (and chapter 5's nominal-fitness
+        tuning is rerun beside it, same seeds, for the comparison).
+      sweep: run that scenario's mismatch sweep on the tuned gains.
     """
 
     enabled: bool = True
     scenario: str = "fractional"
-    population: int = 40
-    generations: int = 15
+    population: typing.Optional[int] = None
+    generations: typing.Optional[int] = None
     sweep: bool = True
+
+    def budget_is_chapter5(self) -> bool:
+        """Chapter 5's own budget: its nominal-fitness tuning is rerun beside for comparison."""
+        return self.population is None and self.generations is None
 
 
 @dataclasses.dataclass
@@ -214,9 +221,12 @@ def validate_task(c: FractionalFullTask, where: str = "task") -> None:
     require_number(c.tuning_end_hold, f"{where}.tuning_end_hold", 0.0, 10.0, unit="s")
     require_number(c.divergence_torque_ratio, f"{where}.divergence_torque_ratio", 1.0, 1e6,
                    lo_open=True)
-    require_number(c.chapter5.population, f"{where}.chapter5.population", 5, 1000, integer=True)
-    require_number(c.chapter5.generations, f"{where}.chapter5.generations", 1, 1000,
-                   integer=True)
+    if c.chapter5.population is not None:
+        require_number(c.chapter5.population, f"{where}.chapter5.population", 5, 1000,
+                       integer=True)
+    if c.chapter5.generations is not None:
+        require_number(c.chapter5.generations, f"{where}.chapter5.generations", 1, 1000,
+                       integer=True)
     for k, v in enumerate(c.sweep.added_mass):
         require_number(v, f"{where}.sweep.added_mass[{k}]", 0.0, 5.0, unit="kg")
     for k, v in enumerate(c.sweep.payload_height):
@@ -535,6 +545,7 @@ def tune_full_plant(c: FractionalFullTask, kind: str, executor, seed: int,
             "feasible": result.feasible, "history": result.history,
             "evaluations": result.evaluations, "generations": result.generations,
             "wall_time_s": result.wall_time_s,
+            "candidates_simulated": timing["candidates"],
             "wall_per_candidate_s": timing["wall_s"] / max(1, timing["candidates"]),
             "runs_per_candidate": len(loads)}
 
@@ -552,40 +563,73 @@ def tune_reduced(c: FractionalFullTask, kind: str, setup, seed: int) -> dict:
             "cases": [label for label, _ in cases]}
 
 
-def rerun_chapter5(c: FractionalFullTask, seed: int, mapper, quiet: bool = True) -> dict:
-    """Chapter 5's experiment with the robust fitness: per-region full-matrix DE, mass margins
-    per region, and (``chapter5.sweep``) the mismatch sweep's stable fraction."""
-    from hoap_drake.control.experiment import mass_margin, prepare as prep, run_sweep
+def _robust_region(args):
+    """One region's robust DE (a picklable task for the map): ``(setup, region, kind, cases,
+    seed, population, generations)`` -> ``(FopidGains, worst-case cost)``."""
+    setup, i, kind, cases, seed, population, generations = args
+    g, result = tune_region_robust(setup, i, kind, cases, seed, population_size=population,
+                                   generations=generations)
+    return g, float(result.cost)
+
+
+def rerun_chapter5(c: FractionalFullTask, seed: int, cases_seed: int, mapper,
+                   quiet: bool = True) -> dict:
+    """Chapter 5's experiment (its scenario, its DE seeds from ``seed``, its budget unless
+    ``chapter5`` sets one) tuned twice per region: with chapter 5's nominal fitness and with the
+    robust one (worst case over `mismatch_cases` seeded by ``cases_seed``); per fitness and
+    kind the mass margins per region and (``chapter5.sweep``) the mismatch sweep's stable
+    fraction. Returns ``(metrics, robust gains, setup)``."""
+    from hoap_drake.control.experiment import (
+        mass_margin,
+        prepare as prep,
+        run_sweep,
+        tune_all,
+        tuning_seeds,
+    )
+    from hoap_drake.control.parallel import progress_map
 
     ch5 = _load_scenario(c.chapter5.scenario).task
     setup = prep(ch5, seed)
-    cases = mismatch_cases(setup.nominal, c.robust, seed)
-    children = np.random.SeedSequence(int(seed)).spawn(2 * len(setup.points))
-    gains, out = {}, {}
-    for k, kind in enumerate(KINDS):
-        gains[kind] = []
-        start = time.perf_counter()
-        for i in range(len(setup.points)):
-            s = int(children[k * len(setup.points) + i].generate_state(1)[0])
-            g, _ = tune_region_robust(setup, i, kind, cases, s,
-                                      population_size=c.chapter5.population,
-                                      generations=c.chapter5.generations)
-            gains[kind].append(g)
-        st = ch5.stability
-        out[kind] = {
-            "gains": [g.as_dict() for g in gains[kind]],
-            "wall_time_s": time.perf_counter() - start,
-            "mass_margin_kg": [mass_margin(setup, g, p, st.mass_margin_step, st.mass_margin_max)
-                               for g, p in zip(gains[kind], setup.points)],
-        }
-    if c.chapter5.sweep:
-        sweep = run_sweep(setup, gains, mapper=mapper, quiet=quiet)
+    cases = mismatch_cases(setup.nominal, c.robust, cases_seed)
+    n = len(setup.points)
+    seeds = tuning_seeds(setup.seed, n)
+    tasks = [(setup, i, kind, cases, seeds[(kind, i)], c.chapter5.population,
+              c.chapter5.generations) for kind in KINDS for i in range(n)]
+    start = time.perf_counter()
+    robust = progress_map(mapper, _robust_region, tasks, desc="chapter 5, robust DE",
+                          quiet=quiet)
+    robust_wall = time.perf_counter() - start
+    start = time.perf_counter()
+    nominal = tune_all(setup, mapper, quiet) if c.chapter5.budget_is_chapter5() else None
+    nominal_wall = time.perf_counter() - start
+    fits = {"robust": {kind: [robust[k * n + i][0] for i in range(n)]
+                       for k, kind in enumerate(KINDS)}}
+    if nominal is not None:
+        fits["nominal"] = {kind: [r.gains for r in nominal[kind]] for kind in KINDS}
+    st = ch5.stability
+    out = {"cases": [label for label, _ in cases], "boundaries_s": list(setup.boundaries),
+           "tuning_seed": int(setup.seed),
+           "wall_time_s": {"robust": robust_wall, "nominal": nominal_wall}}
+    for fitness, gains in fits.items():
+        out[fitness] = {}
         for kind in KINDS:
-            out[kind]["sweep_stable_fraction"] = sweep[kind]["success_rate"]
-        out["sweep_wall_time_s"] = sweep["wall_time_s"]
-    out["cases"] = [label for label, _ in cases]
-    out["boundaries_s"] = list(setup.boundaries)
-    return out, gains, setup
+            out[fitness][kind] = {
+                "gains": [g.as_dict() for g in gains[kind]],
+                "mass_margin_kg": [mass_margin(setup, g, p, st.mass_margin_step,
+                                               st.mass_margin_max)
+                                   for g, p in zip(gains[kind], setup.points)],
+            }
+        if c.chapter5.sweep:
+            sweep = run_sweep(setup, gains, mapper=mapper, quiet=quiet)
+            for kind in KINDS:
+                out[fitness][kind]["sweep_stable_fraction"] = sweep[kind]["success_rate"]
+                out[fitness][kind]["sweep_stable"] = sweep[kind]["stable"]
+            out[fitness]["sweep_wall_time_s"] = sweep["wall_time_s"]
+    for k, kind in enumerate(KINDS):
+        out["robust"][kind]["worst_case_cost"] = [robust[k * n + i][1] for i in range(n)]
+        if nominal is not None:
+            out["nominal"][kind]["fitness"] = [r.fitness for r in nominal[kind]]
+    return out, fits["robust"], setup
 
 
 BENCH_LOADS = (Load("nominal"), Load("+1 kg per link", per_link=1.0),
@@ -613,6 +657,7 @@ def benchmark(c: FractionalFullTask, controllers: list, executor, scenario: str)
         for k, ctl in enumerate(controllers):
             rs = results[k * len(grid):(k + 1) * len(grid)]
             sweep[ctl.label] = {"stood_up": [r["stood_up"] for r in rs],
+                                "failure": [r["failure"] for r in rs],
                                 "stable_fraction": float(np.mean([r["stood_up"] for r in rs]))}
         out["sweep"] = sweep
     return out
@@ -687,7 +732,8 @@ def run(scenario, name: str, out_dir, context, options) -> dict:
         ch5 = None
         if c.chapter5.enabled:
             mapper = make_map("process" if c.executor != "serial" else "serial", c.workers)
-            ch5, ch5_gains, ch5_setup = rerun_chapter5(c, seed_of[5], mapper, options.quiet)
+            ch5, ch5_gains, ch5_setup = rerun_chapter5(c, seeds.fractional_tuning, seed_of[5],
+                                                       mapper, options.quiet)
             if hasattr(mapper, "close"):
                 mapper.close()
             for kind in KINDS:

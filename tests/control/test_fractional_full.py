@@ -10,6 +10,7 @@ import pytest
 from hoap_drake.control import full_robot as fr
 from hoap_drake.control.controllers import ApproximationConfig
 from hoap_drake.control.robust_tuning import (
+    RELATIVE_ANGLES,
     RobustFitnessConfig,
     check_band_for_period,
     check_controller_orders,
@@ -60,6 +61,30 @@ def test_decentralised_gains_are_a_pd_on_each_leg_joint(plant_and_model):
     assert np.all(tau[others] == 0.0)
     # Symmetric positive definite in the pendulum's coordinates (a passive stiffness).
     assert np.allclose(g.kp, g.kp.T) and np.all(np.linalg.eigvalsh(g.kp) > 0)
+
+
+def test_torque_map_is_minus_half_u_per_leg_and_does_the_pendulum_work_on_the_plant(
+        plant_and_model):
+    # tau = -u / 2 on each leg's ankle, knee, hip pitch, u = S^-T Q the relative-joint torques;
+    # and through the plant's own actuation matrix B the joint torques do the work of Q on the
+    # pendulum's angle rates: v^T B tau = Q^T (D v) for any motion v of the six driven joints.
+    plant, model = plant_and_model
+    T = fr._torque_map(plant, model)
+    names = [j.name() for j in actuated_joints(plant, model)]
+    rng = np.random.default_rng(5)
+    Q = rng.normal(0.0, 2.0, 3)
+    u = np.linalg.inv(RELATIVE_ANGLES).T @ Q
+    tau = T @ Q
+    for side in ("R", "L"):
+        for k, joint in enumerate(("5", "4", "3")):  # ankle, knee, hip pitch
+            assert tau[names.index(f"{side}LEG_JOINT{joint}")] == pytest.approx(-u[k] / 2)
+    B = plant.MakeActuationMatrix()
+    Dv = fr._pendulum_state_map(plant, model)[1::2, plant.num_positions():]
+    for _ in range(5):
+        v = np.zeros(plant.num_velocities())
+        for n in fr.DRIVEN_JOINTS:
+            v[plant.GetJointByName(n, model).velocity_start()] = rng.normal()
+        assert v @ B @ tau == pytest.approx(Q @ (Dv @ v), rel=1e-12)
 
 
 def test_desired_map_matches_the_measured_state_map(plant_and_model):
