@@ -8,9 +8,7 @@ Errors print one line (`hoap-drake: error: ...`) and exit with status 2; `--debu
 after the command) shows the traceback instead. A run that completes but whose robot falls, or
 whose task fails, exits with status 1; one cut short by ``--duration`` exits 0 unless the robot
 fell (``truncated: true`` in its summary). Ctrl-C and SIGTERM print one line (`hoap-drake:
-interrupted at t = 4.2 s; nothing written`) and exit with status 130 and 143. Drake's two
-warnings about the floor's half space (no deformable contact with it; Meshcat does not draw
-it) are filtered out (`_DrakeNoiseFilter`).
+interrupted at t = 4.2 s; nothing written`) and exit with status 130 and 143.
 """
 
 from __future__ import annotations
@@ -55,33 +53,12 @@ def _global_options_everywhere(parser: argparse.ArgumentParser) -> None:
                 _global_options_everywhere(child)
 
 
-class _DrakeNoiseFilter(logging.Filter):
-    """Drops Drake's known-harmless warnings. The one today: registering the floor's half space
-    (models/floor.sdf) makes Drake warn that rigid half spaces are not supported for deformable
-    contact, on every run; the project has no deformable bodies. A box floor would avoid it but
-    moves the contact results (the standing baseline's CoP metrics), so the floor stays. And
-    Meshcat's that it does not display the half space, on every recorded run: the floor's
-    visual box is what a recording shows."""
-
-    MESSAGES = ("Rigid (non-deformable) half spaces are not currently supported for "
-                "deformable contact",
-                # The same half space in a recording: Meshcat draws the floor's visual box
-                # (models/floor.sdf), not its collision plane.
-                "Meshcat does not display HalfSpace geometry")
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        message = record.getMessage()
-        return not any(m in message for m in self.MESSAGES)
-
-
 def _setup_logging(debug: bool) -> None:
     logging.basicConfig(level=logging.INFO if debug else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     import pydrake.common  # noqa: F401  (sets the "drake" logger up)
 
     drake = logging.getLogger("drake")
-    if not any(isinstance(f, _DrakeNoiseFilter) for f in drake.filters):
-        drake.addFilter(_DrakeNoiseFilter())
     if not debug:
         # Drake's own INFO lines (the Meshcat URL) are noise in a headless run.
         drake.setLevel(logging.WARNING)

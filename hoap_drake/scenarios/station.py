@@ -22,7 +22,7 @@ import typing
 from typing import Callable
 
 import numpy as np
-from pydrake.geometry import Meshcat, MeshcatParams, SceneGraph
+from pydrake.geometry import HalfSpace, Meshcat, MeshcatParams, Role, SceneGraph
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import ModelDirectives, Parser, ProcessModelDirectives
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant
@@ -47,7 +47,8 @@ from hoap_drake.robot.hoap3 import (
 from hoap_drake.scenarios.visualization import AddViewToStation, draw_task_scene
 
 
-#: Half the side of the floor (models/floor.sdf's 4 m square), m: where a robot may start or walk.
+#: Half the side of the floor's visible square (models/floor.sdf: 4 m; its collision box is
+#: larger), m: where a robot may start or walk.
 FLOOR_HALF_SIZE = 2.0
 
 
@@ -145,7 +146,29 @@ def AddPlantFromDirectives(builder: DiagramBuilder, plant_config, directives, *,
         raise ConfigError(f"directives: {' '.join(str(e).split())}") from e
     added = before_finalize(plant) if before_finalize is not None else None
     plant.Finalize()
+    check_bounded_collision_geometry(plant, scene_graph)
     return plant, scene_graph, added
+
+
+def check_bounded_collision_geometry(plant: MultibodyPlant, scene_graph: SceneGraph) -> None:
+    """Refuses a collision plane (HalfSpace) on any body but the world's.
+
+    MultibodyPlant registers the geometry of every other body as dynamic, welded to the world
+    or not, and FCL's broad phase cannot hold an unbounded box among dynamic geometries (Drake
+    issue #19263): its tree update reads out of bounds and the process dies by a segfault at a
+    random step (docs/architecture.md#the-floor).
+    """
+    inspector = scene_graph.model_inspector()
+    world = inspector.world_frame_id()
+    for g in inspector.GetAllGeometryIds(Role.kProximity):
+        if isinstance(inspector.GetShape(g), HalfSpace) and inspector.GetFrameId(g) != world:
+            body = plant.GetBodyFromFrameId(inspector.GetFrameId(g))
+            raise ConfigError(
+                f"directives: the collision plane {inspector.GetName(g)!r} is on the body "
+                f"{body.scoped_name().get_full()!r}, where Drake keeps it among the moving "
+                "geometries and its unbounded extent crashes the broad phase at random (Drake "
+                "issue #19263); give it a finite box instead (as models/floor.sdf does: a box "
+                "whose top face is the floor)")
 
 
 def AddRobotLoggers(builder: DiagramBuilder, scenario, plant: MultibodyPlant,

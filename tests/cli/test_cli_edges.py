@@ -165,9 +165,9 @@ def test_any_shorter_robot_run_is_cut_short_and_quiet_means_quiet(tmp_path, caps
 
 
 def test_a_recorded_quiet_run_prints_only_its_last_line(tmp_path):
-    """In a process of its own (Drake warns once per process): Meshcat's "does not display
-    HalfSpace geometry" about the floor's collision plane is filtered like the other half-space
-    warning; the floor's visual box is what the recording shows."""
+    """In a process of its own (Drake warns once per process): nothing on stderr; the floor is a
+    box (models/floor.sdf), so neither Meshcat nor the deformable solver warns about a half
+    space."""
     exe = Path(sys.executable).parent / "hoap-drake"
     proc = subprocess.run([str(exe), "run", "standing", "--duration", "0.05", "--quiet", "--out",
                            str(tmp_path / "run")], capture_output=True, text=True, timeout=300)
