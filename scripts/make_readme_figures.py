@@ -1,21 +1,25 @@
 """Makes the README's pictures (docs/figures/*.png) from a run's own outputs.
 
-- ``door_frame.png``: a frame of the door run as its recording frames it (the scenario's
-  ``view``: camera offset and target, following the pelvis), rendered headless by Drake's VTK
-  `RgbdSensor` (`CameraConfig`) from the same scene (the scenario's directives: HOAP-3, the floor,
-  the door), posed from the run's ``logs.npz`` (HOAP-3's state and the door's hinge angle) at
-  the time of the largest door angle (`ZOOM_OUT` times farther than the recording's camera, to
-  show the door too);
-- ``door_angle.png``: the run's own plot (``plots/door_angle.png``), copied;
+- ``NAME_frame.png`` (NAME: the run's shipped scenario, from its ``summary.json``): a frame of
+  the run as its recording frames it (the scenario's ``view``: camera offset and target,
+  following the pelvis), rendered headless by Drake's VTK `RgbdSensor` (`CameraConfig`) from
+  the same scene (the scenario's directives), posed from the run's ``logs.npz`` (the logged
+  state: HOAP-3's, and the door's hinge angle where there is a door) at the time of the largest
+  door angle, or the last sample without a door (`ZOOM_OUT` times farther than the recording's
+  camera, to show the scene around the robot);
+- the run's own plots named in `PLOTS` that it has (e.g. ``whole_task_top_view.png``,
+  ``door_angle.png``), copied;
 - ``perceive_segmentation.png``: ``hoap-drake perceive`` on the shipped example cloud
   (``data/examples/room.ply``), its segmentation plot, copied.
 
-Run from the repository after the main job (``bash scripts/bootstrap.sh run`` writes out/door/):
+Run from the repository after the main job (``bash scripts/bootstrap.sh run`` writes
+out/whole_task/):
 
-    .venv/bin/python scripts/make_readme_figures.py [--run out/door] [--out docs/figures]
+    .venv/bin/python scripts/make_readme_figures.py [--run out/whole_task] [--out docs/figures]
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -37,6 +41,8 @@ WIDTH, HEIGHT, FOV_Y_DEG = 960, 600, 45.0
 #: The README's frame sees the scene from the recording's view direction, this much farther
 #: away (the recording's offset frames the robot alone; the picture shows the door too).
 ZOOM_OUT = 1.7
+#: The run plots the README shows, where the run made them.
+PLOTS = ("whole_task_top_view.png", "whole_task_timeline.png", "door_angle.png")
 
 
 def _set_state(plant, context, model, scenario, logs, k: int) -> None:
@@ -90,37 +96,50 @@ def main() -> int:
     import matplotlib.pyplot as plt
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--run", default="out/door", help="a door run's output folder")
+    parser.add_argument("--run", default="out/whole_task",
+                        help="a shipped scenario's run folder (its summary.json and logs.npz)")
     parser.add_argument("--out", default=str(REPO / "docs" / "figures"), help="where to write")
     args = parser.parse_args()
     run, out = Path(args.run), Path(args.out)
-    if not (run / "logs.npz").is_file():
-        print(f"{run}/logs.npz not found: run the main job first (bash scripts/bootstrap.sh run)",
-              file=sys.stderr)
+    for name in ("logs.npz", "summary.json"):
+        if not (run / name).is_file():
+            print(f"{run}/{name} not found: run the main job first (bash scripts/bootstrap.sh "
+                  "run)", file=sys.stderr)
+            return 2
+    name = json.loads((run / "summary.json").read_text())["scenario"]
+    if not (SIMS_DIR / f"{name}.yaml").is_file():
+        print(f"{run} is a run of {name!r}, not of a shipped scenario (sims/)", file=sys.stderr)
         return 2
     out.mkdir(parents=True, exist_ok=True)
-    scenario = load_scenario(SIMS_DIR / "door.yaml")
+    scenario = load_scenario(SIMS_DIR / f"{name}.yaml")
     logs = dict(np.load(run / "logs.npz"))
-    k = int(np.argmax(logs["door_state"][:, 0]))
+    door = logs.get("door_state")
+    k = int(np.argmax(door[:, 0])) if door is not None else len(logs["t"]) - 1
     rgb = render_frame(scenario, logs, k)
     fig = plt.figure(figsize=(WIDTH / 100, HEIGHT / 100), dpi=100)
     ax = fig.add_axes([0, 0, 1, 1])
     ax.imshow(rgb)
     ax.axis("off")
-    ax.text(12, HEIGHT - 16, f"door run, t = {logs['t'][k]:.2f} s: door at "
-            f"{np.degrees(logs['door_state'][k, 0]):.1f} deg (Drake VTK RgbdSensor)",
-            fontsize=12, color="0.15", bbox=dict(facecolor="white", alpha=0.7, lw=0))
-    fig.savefig(out / "door_frame.png")
+    label = f"{name} run, t = {logs['t'][k]:.2f} s"
+    if door is not None:
+        label += f": door at {np.degrees(door[k, 0]):.1f} deg"
+    ax.text(12, HEIGHT - 16, f"{label} (Drake VTK RgbdSensor)", fontsize=12, color="0.15",
+            bbox=dict(facecolor="white", alpha=0.7, lw=0))
+    written = [f"{name}_frame.png"]
+    fig.savefig(out / written[0])
     plt.close(fig)
-    shutil.copyfile(run / "plots" / "door_angle.png", out / "door_angle.png")
+    for plot in PLOTS:
+        if (run / "plots" / plot).is_file():
+            shutil.copyfile(run / "plots" / plot, out / plot)
+            written.append(plot)
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([str(Path(sys.executable).parent / "hoap-drake"), "perceive",
                         str(REPO / "data/examples/room.ply"), "--pose",
                         str(REPO / "data/examples/room_camera.yaml"), "--out", f"{tmp}/p"],
                        check=True)
         shutil.copyfile(f"{tmp}/p/plots/segmentation.png", out / "perceive_segmentation.png")
-    for name in ("door_frame.png", "door_angle.png", "perceive_segmentation.png"):
-        print(f"wrote {out / name}")
+    for figure in written + ["perceive_segmentation.png"]:
+        print(f"wrote {out / figure}")
     return 0
 
 

@@ -3,7 +3,6 @@ written as a set, Ctrl-C and SIGTERM as one line (130 / 143), `model` written at
 Drake noise on stderr, unexpected exceptions not swallowed."""
 
 import json
-import logging
 import os
 import signal
 import subprocess
@@ -211,34 +210,14 @@ def test_an_interrupted_run_prints_one_line_and_writes_nothing(tmp_path, signum,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
-def test_the_drake_half_space_warning_is_not_printed(tmp_path):
-    """In a process of its own: Drake warns once per process."""
+def test_a_quiet_run_prints_nothing_on_stderr(tmp_path):
+    """In a process of its own (Drake warns once per process): no Drake warning either; the
+    floor is a box, so nothing warns about a half space (docs/architecture.md#the-floor)."""
     proc = subprocess.run(CLI + ["run", "standing", "--duration", "0.05", "--no-record",
                                  "--quiet", "--out", str(tmp_path / "run")],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "half spaces" not in proc.stderr
     assert proc.stderr.strip() == ""
-
-
-def test_the_noise_filter_drops_only_its_message():
-    cli._setup_logging(debug=False)
-    drake = logging.getLogger("drake")
-    seen = []
-
-    class Keep(logging.Handler):
-        def emit(self, record):
-            seen.append(record.getMessage())
-
-    handler = Keep()
-    drake.addHandler(handler)
-    try:
-        drake.warning("Rigid (non-deformable) half spaces are not currently supported for "
-                      "deformable contact; registration is allowed")
-        drake.warning("something else")
-    finally:
-        drake.removeHandler(handler)
-    assert seen == ["something else"]
 
 
 def test_model_rewrites_the_urdfs_atomically(tmp_path, monkeypatch, capsys):
