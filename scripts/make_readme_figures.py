@@ -6,7 +6,9 @@
   the same scene (the scenario's directives), posed from the run's ``logs.npz`` (the logged
   state: HOAP-3's, and the door's hinge angle where there is a door) at the time of the largest
   door angle, or the last sample without a door (`ZOOM_OUT` times farther than the recording's
-  camera, to show the scene around the robot);
+  camera, to show the scene around the robot; a scenario with a room camera, the whole task,
+  is seen from that camera instead, high in the room's corner: from outside, its walls hide
+  the robot);
 - the run's own plots named in `PLOTS` that it has (e.g. ``whole_task_top_view.png``,
   ``door_angle.png``), copied;
 - ``perceive_segmentation.png``: ``hoap-drake perceive`` on the shipped example cloud
@@ -19,6 +21,7 @@ out/whole_task/):
 """
 
 import argparse
+import copy
 import json
 import shutil
 import subprocess
@@ -55,9 +58,16 @@ def _set_state(plant, context, model, scenario, logs, k: int) -> None:
         plant.SetPositionsAndVelocities(context, model, x)
 
 
+def _room_camera(scenario):
+    """The scenario's room camera (`CameraConfig`), for a task that perceives a room."""
+    perception = getattr(scenario.task, "perception", None)
+    return getattr(perception, "camera", None)
+
+
 def render_frame(scenario, logs, k: int) -> np.ndarray:
     """The RGB image (H x W x 3, uint8) of the scenario's scene at log sample `k`, seen from its
-    recording's view."""
+    recording's view, or from its room camera where it has one (a room's walls hide the robot
+    from outside)."""
     from pydrake.common.schema import Transform
     from pydrake.geometry import RenderEngineVtkParams, Rgba
 
@@ -69,17 +79,27 @@ def render_frame(scenario, logs, k: int) -> np.ndarray:
     _set_state(plant, pose_context, model, scenario, logs, k)
     pelvis = plant.EvalBodyPoseInWorld(pose_context, plant.GetBodyByName(BASE_BODY, model)
                                        ).translation()
-    view = scenario.view
-    target = np.array(view.target, dtype=float)
-    if view.follow:
-        target[:2] += pelvis[:2]
-    eye = target + ZOOM_OUT * np.array(view.camera_offset, dtype=float)
-    X_WC = RigidTransform(camera_rotation_looking(target - eye), eye)
-    camera = CameraConfig(name="readme", width=WIDTH, height=HEIGHT, fps=10.0, depth=False,
-                          rgb=True, renderer_name="readme_vtk",
-                          renderer_class=RenderEngineVtkParams(),
-                          background=Rgba(0.93, 0.95, 0.98, 1.0),
-                          focal=CameraConfig.FovDegrees(y=FOV_Y_DEG), X_PB=Transform(X_WC))
+    room_camera = _room_camera(scenario)
+    if room_camera is not None:
+        # A room with walls (the whole task): its ceiling camera sees all of it.
+        camera = copy.copy(room_camera)
+        camera.name, camera.width = "readme", WIDTH
+        camera.height = int(round(WIDTH * room_camera.height / room_camera.width))
+        camera.depth, camera.rgb, camera.renderer_name = False, True, "readme_vtk"
+        camera.renderer_class = RenderEngineVtkParams()
+        camera.background = Rgba(0.93, 0.95, 0.98, 1.0)
+    else:
+        view = scenario.view
+        target = np.array(view.target, dtype=float)
+        if view.follow:
+            target[:2] += pelvis[:2]
+        eye = target + ZOOM_OUT * np.array(view.camera_offset, dtype=float)
+        X_WC = RigidTransform(camera_rotation_looking(target - eye), eye)
+        camera = CameraConfig(name="readme", width=WIDTH, height=HEIGHT, fps=10.0, depth=False,
+                              rgb=True, renderer_name="readme_vtk",
+                              renderer_class=RenderEngineVtkParams(),
+                              background=Rgba(0.93, 0.95, 0.98, 1.0),
+                              focal=CameraConfig.FovDegrees(y=FOV_Y_DEG), X_PB=Transform(X_WC))
     ApplyCameraConfig(camera, builder, plant=plant, scene_graph=scene_graph)
     sensor = builder.GetSubsystemByName("rgbd_sensor_readme")
     diagram = builder.Build()
@@ -116,14 +136,16 @@ def main() -> int:
     door = logs.get("door_state")
     k = int(np.argmax(door[:, 0])) if door is not None else len(logs["t"]) - 1
     rgb = render_frame(scenario, logs, k)
-    fig = plt.figure(figsize=(WIDTH / 100, HEIGHT / 100), dpi=100)
+    fig = plt.figure(figsize=(rgb.shape[1] / 100, rgb.shape[0] / 100), dpi=100)
     ax = fig.add_axes([0, 0, 1, 1])
     ax.imshow(rgb)
     ax.axis("off")
     label = f"{name} run, t = {logs['t'][k]:.2f} s"
     if door is not None:
         label += f": door at {np.degrees(door[k, 0]):.1f} deg"
-    ax.text(12, HEIGHT - 16, f"{label} (Drake VTK RgbdSensor)", fontsize=12, color="0.15",
+    if _room_camera(scenario) is not None:
+        label += ", seen by the room camera"
+    ax.text(12, rgb.shape[0] - 16, f"{label} (Drake VTK RgbdSensor)", fontsize=12, color="0.15",
             bbox=dict(facecolor="white", alpha=0.7, lw=0))
     written = [f"{name}_frame.png"]
     fig.savefig(out / written[0])
