@@ -10,7 +10,7 @@
   is seen from that camera instead, high in the room's corner: from outside, its walls hide
   the robot);
 - the run's own plots named in `PLOTS` that it has (e.g. ``whole_task_top_view.png``,
-  ``door_angle.png``), copied;
+  ``whole_task_timeline.png``), copied;
 - ``perceive_segmentation.png``: ``hoap-drake perceive`` on the shipped example cloud
   (``data/examples/room.ply``), its segmentation plot, copied.
 
@@ -45,7 +45,7 @@ WIDTH, HEIGHT, FOV_Y_DEG = 960, 600, 45.0
 #: away (the recording's offset frames the robot alone; the picture shows the door too).
 ZOOM_OUT = 1.7
 #: The run plots the README shows, where the run made them.
-PLOTS = ("whole_task_top_view.png", "whole_task_timeline.png", "door_angle.png")
+PLOTS = ("whole_task_top_view.png", "whole_task_timeline.png")
 
 
 def _set_state(plant, context, model, scenario, logs, k: int) -> None:
