@@ -7,6 +7,8 @@
 - ``tuning_s_per_candidate_{serial,processes}``: the full-plant fitness of 4 PID candidates
   (2 chair stand-ups each: nominal and +1 kg per link), wall seconds per candidate, serially
   and on the project's process executor with 2 workers (pool warmed first).
+
+Every ratio is between runs of the same round; the figures are medians over the rounds.
 """
 
 from __future__ import annotations
@@ -65,20 +67,25 @@ def tuning_cost(executor_kind: str, n_candidates: int = 4) -> float:
 
 
 def run_benchmarks(repeats: int = 3) -> dict:
+    """Each round runs the three step costs and both tunings; ratios are within a round, the
+    figures medians over ``repeats`` rounds."""
     repeats = max(1, int(repeats))
+    rounds = []
+    for _ in range(repeats):
+        r = {k: step_cost(k) for k in ("pd", "pid", "fopid")}
+        r["serial"] = tuning_cost("serial")
+        r["processes"] = tuning_cost("processes")
+        rounds.append(r)
 
     def med(fn):
-        return statistics.median(fn() for _ in range(repeats))
+        return statistics.median(fn(r) for r in rounds)
 
-    steps = {k: med(lambda k=k: step_cost(k)) for k in ("pd", "pid", "fopid")}
-    serial = med(lambda: tuning_cost("serial"))
-    pooled = med(lambda: tuning_cost("processes"))
-    return {**{f"step_ms_{k}": v * 1e3 for k, v in steps.items()},
-            "pid_over_pd": steps["pid"] / steps["pd"],
-            "fopid_over_pd": steps["fopid"] / steps["pd"],
-            "tuning_s_per_candidate_serial": serial,
-            "tuning_s_per_candidate_processes": pooled,
-            "tuning_processes_speedup": serial / pooled,
+    return {**{f"step_ms_{k}": med(lambda r, k=k: r[k]) * 1e3 for k in ("pd", "pid", "fopid")},
+            "pid_over_pd": med(lambda r: r["pid"] / r["pd"]),
+            "fopid_over_pd": med(lambda r: r["fopid"] / r["pd"]),
+            "tuning_s_per_candidate_serial": med(lambda r: r["serial"]),
+            "tuning_s_per_candidate_processes": med(lambda r: r["processes"]),
+            "tuning_processes_speedup": med(lambda r: r["serial"] / r["processes"]),
             "repeats": repeats}
 
 

@@ -563,11 +563,21 @@ def tune_reduced(c: FractionalFullTask, kind: str, setup, seed: int) -> dict:
             "cases": [label for label, _ in cases]}
 
 
+@functools.lru_cache(maxsize=2)
+def _chapter5_setup(scenario: str, seed: int):
+    from hoap_drake.control.experiment import prepare as prep
+
+    return prep(_load_scenario(scenario).task, seed)
+
+
 def _robust_region(args):
-    """One region's robust DE (a picklable task for the map): ``(setup, region, kind, cases,
-    seed, population, generations)`` -> ``(FopidGains, worst-case cost)``."""
-    setup, i, kind, cases, seed, population, generations = args
-    g, result = tune_region_robust(setup, i, kind, cases, seed, population_size=population,
+    """One region's robust DE, a picklable task for the map (the worker rebuilds the setup):
+    ``(scenario, seed, region, kind, robust config, cases seed, DE seed, population,
+    generations)`` -> ``(FopidGains, worst-case cost)``."""
+    scenario, seed, i, kind, robust, cases_seed, de_seed, population, generations = args
+    setup = _chapter5_setup(scenario, seed)
+    cases = mismatch_cases(setup.nominal, robust, cases_seed)
+    g, result = tune_region_robust(setup, i, kind, cases, de_seed, population_size=population,
                                    generations=generations)
     return g, float(result.cost)
 
@@ -579,22 +589,16 @@ def rerun_chapter5(c: FractionalFullTask, seed: int, cases_seed: int, mapper,
     robust one (worst case over `mismatch_cases` seeded by ``cases_seed``); per fitness and
     kind the mass margins per region and (``chapter5.sweep``) the mismatch sweep's stable
     fraction. Returns ``(metrics, robust gains, setup)``."""
-    from hoap_drake.control.experiment import (
-        mass_margin,
-        prepare as prep,
-        run_sweep,
-        tune_all,
-        tuning_seeds,
-    )
+    from hoap_drake.control.experiment import mass_margin, run_sweep, tune_all, tuning_seeds
     from hoap_drake.control.parallel import progress_map
 
     ch5 = _load_scenario(c.chapter5.scenario).task
-    setup = prep(ch5, seed)
+    setup = _chapter5_setup(c.chapter5.scenario, int(seed))
     cases = mismatch_cases(setup.nominal, c.robust, cases_seed)
     n = len(setup.points)
     seeds = tuning_seeds(setup.seed, n)
-    tasks = [(setup, i, kind, cases, seeds[(kind, i)], c.chapter5.population,
-              c.chapter5.generations) for kind in KINDS for i in range(n)]
+    tasks = [(c.chapter5.scenario, int(seed), i, kind, c.robust, cases_seed, seeds[(kind, i)],
+              c.chapter5.population, c.chapter5.generations) for kind in KINDS for i in range(n)]
     start = time.perf_counter()
     robust = progress_map(mapper, _robust_region, tasks, desc="chapter 5, robust DE",
                           quiet=quiet)
