@@ -16,8 +16,8 @@ sweep); run every controller and the in-plant PD on the full robot nominal, +1 k
 pendulum link (0.5 kg at each knee and hip, 1 kg on the trunk) and +1 kg on the trunk only;
 and the full-robot mismatch sweep (added mass per link x the trunk mass's height), all
 through the project's executor. Metrics per run (`run_metrics`): stood up or failed (when),
-RMS and peak tracking error per driven joint, peak commanded and applied torque over the
-manual's peak, CoP margin after seat-off. A controller whose commanded torque grows past
+RMS and peak tracking error per driven joint (100 Hz log), peak commanded and applied torque
+over the manual's peak (every 1 ms step), CoP margin after seat-off. A controller whose commanded torque grows past
 ``divergence_torque_ratio`` times the manual's peak fails the run as "controller unstable at
 t = ... s" (a named failure, not a hang).
 Derivations and findings: docs/fractional_full.md
@@ -313,7 +313,7 @@ class _ControlledStandUp:
 
     def __init__(self, case: RunCase):
         self.case = case
-        self.torque_map = None
+        self.peaks = None
 
     def prepare(self, scenario, context):
         return stand_up.prepare(scenario, context)
@@ -332,9 +332,11 @@ class _ControlledStandUp:
     def build(self, station, scenario, prepared):
         handles = stand_up.build(station, scenario, prepared)
         case = self.case
+        builder, plant, model = station.builder, station.plant, station.model
+        self.peaks = _TorquePeaks(plant, model, station.joint_names, case.divergence_torque_ratio)
+        handles.monitors.append(self.peaks.monitor)
         if not case.controller.driven:
             return handles
-        builder, plant, model = station.builder, station.plant, station.model
         from pydrake.systems.primitives import MatrixGain
 
         reference = builder.AddSystem(MatrixGain(desired_pendulum_map(plant, model)))
@@ -358,8 +360,7 @@ class _ControlledStandUp:
         torque_map = ConnectLegPitchController(builder, plant, model, controller, state_map)
         handles.log_ports["commanded_torque"] = torque_map.get_output_port()
         handles.log_ports["pendulum_reference"] = reference.get_output_port()
-        handles.monitors.append(_divergence_monitor(torque_map, station.joint_names,
-                                                    case.divergence_torque_ratio))
+        self.peaks.torque_map = torque_map
         return handles
 
 
@@ -382,25 +383,45 @@ def _add_load(plant, model, load: Load) -> None:
     weld(TRUNK_BODY, load.per_link + load.trunk, load.height, "trunk")
 
 
-def _divergence_monitor(torque_map, names, ratio: float):
-    peaks = np.array([joint_spec(n).torque_peak for n in names])
+class _TorquePeaks:
+    """A monitor (checked at every 1 ms step, not at the 100 Hz log) keeping each driven
+    joint's peak |torque| over the manual's peak, commanded (the ``joint_torques`` output; the
+    in-plant PD's own torque when there is none) and applied (the plant's net actuation); and
+    failing the run as "controller unstable at t = ..." when a command exceeds ``ratio``
+    times the peak or stops being finite."""
 
-    def monitor(root_context):
-        ctx = torque_map.GetMyContextFromRoot(root_context)
-        tau = torque_map.get_output_port().Eval(ctx)
-        r = np.abs(tau) / peaks
-        if not np.all(np.isfinite(tau)) or np.max(r) > ratio:
+    def __init__(self, plant, model, names, ratio: float):
+        self.plant, self.model, self.ratio = plant, model, float(ratio)
+        self.names = list(names)
+        self.idx = [self.names.index(n) for n in DRIVEN_JOINTS]
+        self.limit = np.array([joint_spec(n).torque_peak for n in self.names])
+        self.torque_map = None
+        self.commanded = np.zeros(len(DRIVEN_JOINTS))
+        self.applied = np.zeros(len(DRIVEN_JOINTS))
+
+    def monitor(self, root_context):
+        ctx = self.plant.GetMyContextFromRoot(root_context)
+        applied = self.plant.get_net_actuation_output_port(self.model).Eval(ctx)
+        self.applied = np.maximum(self.applied, np.abs(applied[self.idx]) / self.limit[self.idx])
+        if self.torque_map is None:
+            self.commanded = self.applied
+            return None
+        tau = self.torque_map.get_output_port().Eval(
+            self.torque_map.GetMyContextFromRoot(root_context))
+        r = np.abs(tau) / self.limit
+        if np.all(np.isfinite(tau)):
+            self.commanded = np.maximum(self.commanded, r[self.idx])
+        if not np.all(np.isfinite(tau)) or np.max(r) > self.ratio:
             k = int(np.nanargmax(np.where(np.isfinite(r), r, np.inf)))
             return (f"controller unstable at t = {root_context.get_time():.3f} s: commanded "
-                    f"{tau[k]:.3g} N m on {names[k]}, more than {ratio:g} times its "
-                    f"{peaks[k]:g} N m peak")
+                    f"{tau[k]:.3g} N m on {self.names[k]}, more than {self.ratio:g} times its "
+                    f"{self.limit[k]:g} N m peak")
         return None
 
-    return monitor
 
-
-def run_metrics(handles, logs: dict, monitor) -> dict:
-    """The metrics of the module docstring for one run."""
+def run_metrics(handles, logs: dict, monitor, peaks: _TorquePeaks, sim_time: float) -> dict:
+    """The metrics of the module docstring for one run (tracking errors from the 100 Hz log,
+    torque peaks from every 1 ms step)."""
     names = list(handles.joint_names)
     idx = [names.index(n) for n in DRIVEN_JOINTS]
     plant, model = handles.plant, handles.model
@@ -409,10 +430,6 @@ def run_metrics(handles, logs: dict, monitor) -> dict:
     q = logs["state"][:, q_pos]
     q_des = logs["desired_state"][:, idx]
     err = q_des - q
-    peaks = np.array([joint_spec(n).torque_peak for n in DRIVEN_JOINTS])
-    applied = np.max(np.abs(logs["net_actuation"][:, idx]), axis=0) / peaks
-    commanded = (np.max(np.abs(logs["commanded_torque"][:, idx]), axis=0) / peaks
-                 if "commanded_torque" in logs else applied)
     try:
         su = stand_up.standup_metrics(handles, logs)
     except (ValueError, IndexError):  # a run stopped before its first samples
@@ -423,12 +440,14 @@ def run_metrics(handles, logs: dict, monitor) -> dict:
         "failure": monitor.failure,
         "failure_time_s": monitor.failure_time,
         "seat_off_time_s": su["seat_off_time_s"],
-        "sim_time_s": float(t[-1]) if t.size else 0.0,
+        "sim_time_s": float(sim_time),
         "rms_error_rad": dict(zip(DRIVEN_JOINTS, np.sqrt(np.mean(err ** 2, axis=0)).tolist())),
         "peak_error_rad": dict(zip(DRIVEN_JOINTS, np.max(np.abs(err), axis=0).tolist())),
         "ise_rad2s": float(np.sum(err ** 2) * dt),
-        "peak_commanded_torque_ratio": float(np.max(commanded)),
-        "peak_applied_torque_ratio": float(np.max(applied)),
+        "peak_commanded_torque_ratio": float(np.max(peaks.commanded)),
+        "peak_applied_torque_ratio": float(np.max(peaks.applied)),
+        "peak_commanded_torque_ratio_by_joint": dict(zip(DRIVEN_JOINTS,
+                                                         peaks.commanded.tolist())),
         "cop_margin_min_after_seat_off_m": su.get("cop_margin_min_after_seat_off_m"),
     }
 
@@ -448,7 +467,8 @@ def run_case(case: RunCase) -> dict:
                                         module=module, phase=f"{case.controller.label} "
                                         f"{case.load.label}")
     logs = metrics_module.collect_logs(handles, simulator.get_context())
-    out = run_metrics(handles, logs, handles.monitor)
+    out = run_metrics(handles, logs, handles.monitor, module.peaks,
+                      simulator.get_context().get_time())
     out.update(controller=case.controller.label, load=case.load.label, wall_time_s=wall,
                realtime_factor=out["sim_time_s"] / wall if wall > 0 else None,
                planned_duration_s=scenario.simulation_duration)

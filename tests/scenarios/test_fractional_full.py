@@ -50,8 +50,9 @@ def test_unstable_gains_fail_by_name_with_the_time():
     assert m, r["failure"]
     assert float(m.group(1)) == pytest.approx(r["failure_time_s"], abs=1e-3)
     assert 0.0 < r["failure_time_s"] < 0.5 and not r["stood_up"]
-    # It stopped there (the last log sample at most one log period before), not a hang.
-    assert r["failure_time_s"] - 0.011 <= r["sim_time_s"] <= r["failure_time_s"]
+    # It stopped there, not a hang; the command that tripped it is in the per-step peak.
+    assert r["sim_time_s"] == pytest.approx(r["failure_time_s"], abs=1e-9)
+    assert r["peak_commanded_torque_ratio"] > 20.0
     assert r["planned_duration_s"] > 4.0
 
 
