@@ -432,7 +432,10 @@ def run_metrics(handles, logs: dict, monitor, peaks: _TorquePeaks, sim_time: flo
     err = q_des - q
     try:
         su = stand_up.standup_metrics(handles, logs)
-    except (ValueError, IndexError):  # a run stopped before its first samples
+    except (ValueError, IndexError, HoapDrakeError):
+        if monitor.failure is None:
+            raise
+        # A failed run stopped before the samples the stand-up metrics need.
         su = {"stood_up": False, "seat_off_time_s": None, "cop_margin_min_after_seat_off_m": None}
     dt = float(np.mean(np.diff(t))) if t.size > 1 else 0.0
     return {
