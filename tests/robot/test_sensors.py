@@ -92,7 +92,7 @@ def test_encoders_read_the_joint_angles_to_their_resolution(standing):
 
 
 def test_accelerometer_reads_gravity_plus_its_bias_standing(standing):
-    _, _, sensors, d = standing
+    plant, model, sensors, d = standing
     cfg = SensorConfig()
     late = d["t"] > 0.2  # after the settling
     acc = d["measured_acceleration"][late]
@@ -100,12 +100,25 @@ def test_accelerometer_reads_gravity_plus_its_bias_standing(standing):
     mean = acc.mean(axis=0)
     assert np.linalg.norm(mean) == pytest.approx(GRAVITY, abs=0.05 + 3 * cfg.accel_bias)
     assert mean[2] > 0.99 * GRAVITY - 3 * cfg.accel_bias
-    gyro = d["measured_angular_velocity"][late]
-    # The body is almost still: the gyro's mean is its bias within the noise of the mean.
-    n = len(gyro)
-    assert np.allclose(gyro.mean(axis=0), sensors.imu.gyro_bias,
-                       atol=4 * cfg.gyro_noise / np.sqrt(n) + 2e-3)
-    assert np.std(gyro[:, 0]) == pytest.approx(cfg.gyro_noise, rel=0.5)
+    # The gyro reads the trunk's angular velocity in its own axes (the IMU's are the body's)
+    # plus its bias and noise: less the plant's true rate (of the sample before: the output
+    # logged at t_k is the sample of t_{k-1}), its mean is the bias within the noise of a mean.
+    # The trunk still rocks a few mrad/s while it settles, so the truth is taken off, not
+    # assumed zero.
+    context = plant.CreateDefaultContext()
+    base = plant.GetBodyByName(BASE_BODY, model)
+    w_B = []
+    for x in d["state"]:
+        plant.SetPositionsAndVelocities(context, model, x)
+        R_WB = plant.EvalBodyPoseInWorld(context, base).rotation()
+        w_B.append(R_WB.inverse() @ plant.EvalBodySpatialVelocityInWorld(context, base).rotational())
+    w_B = np.array(w_B)
+    k = np.flatnonzero(late)
+    residual = d["measured_angular_velocity"][k] - w_B[k - 1]
+    n = len(residual)
+    assert np.allclose(residual.mean(axis=0), sensors.imu.gyro_bias,
+                       atol=4 * cfg.gyro_noise / np.sqrt(n))
+    assert np.std(residual[:, 0]) == pytest.approx(cfg.gyro_noise, rel=0.5)
 
 
 def test_sole_forces_carry_the_weight_and_their_cop_is_the_contact_cop(standing):

@@ -247,7 +247,10 @@ def test_diagram_with_discrete_plant_and_zmp_feedback():
     root = simulator.get_mutable_context()
     pc = plant.GetMyContextFromRoot(root)
     angles = posture("standing")
-    X_WB = standing_base_pose(plant, pc, model, angles)
+    # The soles 0.1 mm into the floor: in contact from the first step. Exactly touching, the
+    # box floor presses with nothing, the first step is a free fall (z'' = -g) and the ZMP,
+    # whose denominator is the vertical force, is NaN (so is the actuation it feeds).
+    X_WB = RigidTransform([0, 0, -1e-4]) @ standing_base_pose(plant, pc, model, angles)
     plant.SetFreeBodyPose(pc, plant.GetBodyByName("WAIST_LINK", model), X_WB)
     qd = posture_vector(plant, model, angles)
     plant.get_desired_state_input_port(model).FixValue(pc, np.concatenate([qd, 0 * qd]))

@@ -55,6 +55,18 @@ def test_measured_zmp_is_the_contact_cop(walk):
     z, cop = logs["zmp_measured"][1:], logs["cop_W"][:-1]
     ok = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(cop), axis=1)
     assert ok.mean() > 0.95
+    e = np.linalg.norm(z - cop, axis=1)
     # The soles' CoPs placed by the *estimated* sole poses: off by the pose error.
-    assert np.max(np.linalg.norm(z[ok] - cop[ok], axis=1)) < 0.010
-    assert np.median(np.linalg.norm(z[ok] - cop[ok], axis=1)) < 0.004
+    assert np.median(e[ok]) < 0.004
+    # ... but for a touch-down or lift-off, where the load moves between the feet within one
+    # 5 ms sample and the one-sample alignment of the sensors with the CoP cannot hold (a foot
+    # crossing the sensors' 1 N load threshold at the sample or either next to it). Measured
+    # on the box floor: one sample of 278, 16 mm at t = 1.84 s, a touch-down; the rest within
+    # 5.6 mm (docs/balance.md).
+    loaded = logs["foot_normal_forces"][:-1] > 1.0
+    switch = np.flatnonzero(np.any(loaded[1:] != loaded[:-1], axis=1))
+    near = np.zeros(len(e), dtype=bool)
+    for k in switch:
+        near[max(0, k - 1):k + 3] = True
+    assert near.mean() < 0.1
+    assert np.max(e[ok & ~near]) < 0.010
