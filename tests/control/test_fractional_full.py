@@ -19,6 +19,7 @@ from hoap_drake.control.robust_tuning import (
 )
 from hoap_drake.errors import ConfigError
 from hoap_drake.robot.hoap3 import actuated_joints
+from hoap_drake.robot.recording import shared_standup_dir
 from hoap_drake.robot.reduced import HOAP3_TRIPLE_PENDULUM
 
 
@@ -29,7 +30,8 @@ def plant_and_model():
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
     from hoap_drake.scenarios.station import AddPlantFromDirectives
 
-    scenario = load_scenario(resolve_scenario("stand_up")[1])
+    # stand_up_imitation's chair scene and robot (stand_up's would need the recording to load).
+    scenario = load_scenario(resolve_scenario("stand_up_imitation")[1])
     plant, _, _ = AddPlantFromDirectives(DiagramBuilder(), scenario.plant_config,
                                          scenario.directives)
     return plant, plant.GetModelInstanceByName("hoap3")
@@ -135,6 +137,9 @@ def test_a_band_beyond_nyquist_is_refused():
     check_band_for_period(ApproximationConfig(w_hi=1000.0), dt)  # the thesis' band: fine
 
 
+@pytest.mark.skipif(not (shared_standup_dir() / "levantate_sinRs.csv").is_file(),
+                    reason="fractional_full reads the HOAP-3 stand-up recording when it loads "
+                           "(../shared/data)")
 def test_the_scenario_validates_its_fields():
     from hoap_drake.scenarios.config import load_scenario, resolve_scenario
     from hoap_drake.scenarios.fractional_full import validate_task

@@ -38,7 +38,10 @@ def _replace(old, new):
 @pytest.mark.parametrize("name", sorted(shipped_scenarios()))
 def test_every_shipped_scenario_loads(name):
     path = shipped_scenarios()[name]
-    if name == "stand_up" and not (shared_standup_dir() / "levantate_sinRs.csv").is_file():
+    # stand_up and fractional_full (which stands up from the same chair) read the recording
+    # when they load.
+    if name in ("stand_up", "fractional_full") and not (
+            shared_standup_dir() / "levantate_sinRs.csv").is_file():
         pytest.skip(f"the real stand-up recording is not in {shared_standup_dir()}")
     scenario = load_scenario(path)
     assert scenario.description

@@ -8,6 +8,7 @@ import re
 import pytest
 
 from hoap_drake.errors import ConfigError, require_finite_fields, require_number
+from hoap_drake.robot.recording import shared_standup_dir
 from hoap_drake.scenarios.config import (
     apply_overrides,
     load_scenario,
@@ -92,6 +93,9 @@ def test_every_shipped_scenario_is_inside_the_ranges():
     for name, path in shipped_scenarios().items():
         if name == "stand_up":
             continue  # needs the recording; its fields are those of stand_up_imitation
+        if name == "fractional_full" and not (
+                shared_standup_dir() / "levantate_sinRs.csv").is_file():
+            continue  # reads the recording when it loads (its stand-up is stand_up's)
         load_scenario(path)
 
 
