@@ -5,8 +5,10 @@ browser test (tests/scenarios/test_browser.py) and pictures made from recordings
 ``chromium`` with software WebGL (SwiftShader), no GPU and no display, ``--no-sandbox`` (runs
 as root in containers), a profile folder of its own per call (two Chromiums on one profile fail
 silently). The page gets `budget_ms` of virtual time to load and play; ``--timeout`` stops it
-after 30 s of real time, and a call that still hangs (seen once on a loaded machine) is tried
-once more with a fresh profile.
+after 30 s of real time. A Chromium that hangs past that anyway is killed at `CALL_TIMEOUT` and
+tried again with a fresh profile, up to `ATTEMPTS` times: measured 2026-12-20 on a quiet
+machine, a call took 4.9 s and the one before it hung past 150 s, and a clean-clone CI lost
+both of its two 150 s attempts once in three runs.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from hoap_drake.errors import DataError
 FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--use-gl=angle",
          "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars",
          "--no-first-run", "--disable-extensions", "--timeout=30000")
-#: Wall-clock limit of one Chromium call, s.
-CALL_TIMEOUT = 150.0
+#: Wall-clock limit of one Chromium call, s, and how many calls a page gets.
+CALL_TIMEOUT = 60.0
+ATTEMPTS = 4
 
 
 def find_chromium() -> str | None:
@@ -39,7 +42,7 @@ def _run(page: Path, args: list[str], budget_ms: int) -> subprocess.CompletedPro
     page = Path(page).resolve()
     if not page.is_file():
         raise DataError(f"{page}: no such page")
-    for _ in range(2):
+    for _ in range(ATTEMPTS):
         with tempfile.TemporaryDirectory(prefix="hoap-drake-chromium-") as profile:
             try:
                 r = subprocess.run([chromium, *FLAGS, f"--user-data-dir={profile}",
@@ -52,7 +55,7 @@ def _run(page: Path, args: list[str], budget_ms: int) -> subprocess.CompletedPro
             raise DataError(f"chromium failed on {page} (exit {r.returncode}): "
                             f"{' '.join(r.stderr.split()[-40:])}")
         return r
-    raise DataError(f"chromium did not finish on {page} in {CALL_TIMEOUT:g} s, twice")
+    raise DataError(f"chromium did not finish on {page} in {CALL_TIMEOUT:g} s, {ATTEMPTS} times")
 
 
 def screenshot(page: Path, png: Path, size=(800, 600), budget_ms: int = 3000) -> Path:
